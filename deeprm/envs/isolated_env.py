@@ -1,0 +1,77 @@
+"""The isolated training env of one agent (teammates simulated), batched, for TorchRL.
+
+Keys: ``observation`` (``[B, 2]`` row/col, or ``[B, H+W]`` one-hots; see ``base_env``),
+``action`` ``[B]`` (up, right,
+down, left, none), ``label`` ``[B]`` (bitmask over ``env.propositions``, the agent's local
+propositions), ``subtask_done`` ``[B, 1]``, ``reward`` ``[B, 1]`` (1 when the agent's own
+sub-task is done: the environment's reward; QRM uses the RM's reward instead), ``state``
+``[B]`` (the compiled state index: the agent's cell and progress flags, see
+``deeprm.envs.compiled``; ``env.decode(state)`` gives cells and flags), ``step_count``.
+An episode ends when the sub-task is done (terminated) or after ``max_steps`` (truncated).
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite
+
+from deeprm.envs.base_env import GridEnvBase
+from deeprm.envs.compiled import CompiledIsolated
+from deeprm.envs.layout import GridMap
+
+
+class IsolatedGridEnv(GridEnvBase):
+    """Agent ``agent`` (0-indexed) alone on its copy of the map, teammates simulated."""
+
+    def __init__(self, gridmap: GridMap, agent: int, batch_size: int = 1, **kwargs) -> None:
+        super().__init__(gridmap, int(agent), batch_size, **kwargs)
+        self.agent = int(agent)
+        self.compiled = CompiledIsolated(self.reference)
+        c = self.compiled
+        cell_of_state = c.cell(torch.arange(c.n_states, device=self.device))
+        self._obs_of_state = self._obs_of_cell[cell_of_state]
+        b, dev = self.batch_size, self.device
+        obs, act, rew = self._agent_specs(tuple(b))
+        self.observation_spec = Composite(
+            **obs,
+            state=Bounded(0, c.n_states - 1, b, dtype=torch.long, device=dev),
+            subtask_done=Categorical(2, (*b, 1), dtype=torch.bool, device=dev),
+            **self._common_state_specs(), shape=b, device=dev,
+        )
+        self.action_spec, self.reward_spec = act, rew
+        self._set_done_spec()
+
+    def decode(self, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """State index ``[B]`` -> agent cell ``[B, 1]`` and progress flags ``[B, F]``."""
+        return self.compiled.decode(state)
+
+    def _out(self, state, step_count, label, terminated) -> dict:
+        return {
+            "observation": self._obs_of_state.index_select(0, state),
+            "state": state, "step_count": step_count, "label": label,
+            "subtask_done": terminated, **self._done_entries(terminated, step_count),
+        }
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        b = self.batch_size[0]
+        state = self.compiled.initial(b)
+        step_count = torch.zeros(b, 1, dtype=torch.long, device=self.device)
+        label = torch.zeros(b, dtype=torch.long, device=self.device)
+        mask = self._reset_mask(tensordict)
+        if mask is not None:
+            state = torch.where(mask, state, tensordict["state"])
+            step_count = torch.where(mask[:, None], step_count, tensordict["step_count"])
+            label = torch.where(mask, label, tensordict["label"])
+        done = torch.zeros(b, 1, dtype=torch.bool, device=self.device)
+        if mask is not None:
+            done = torch.where(mask[:, None], done, tensordict["subtask_done"])
+        return self._td(self._out(state, step_count, label, done))
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        u = self._uniforms(2, self.batch_size[0])
+        state, label, done = self.compiled.step(tensordict["state"], tensordict["action"],
+                                                u[0], u[1])
+        out = self._out(state, tensordict["step_count"] + 1, label, done[:, None])
+        out["reward"] = out["terminated"].to(torch.float32)
+        return self._td(out)

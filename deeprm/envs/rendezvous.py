@@ -1,0 +1,126 @@
+"""Rendezvous dynamics and labelling (Neary et al. 2021), team and isolated.
+
+Team task: all N agents stand on the rendezvous cell W at the same time, then each goes
+to its own goal; team reward 1 when the last goal is reached. Events (agent i 1-indexed):
+``r{i}`` A_i arrives on W, ``l{i}`` A_i leaves W (both before the rendezvous), ``r`` on
+the step after every agent is registered on W (as the original, which fires ``r`` when all
+agents were on W before the step, whatever they do during it), ``g{i}`` A_i on its goal
+after ``r`` (once).
+
+Isolated env of agent i: while it stays on W, ``r`` fires with probability ``sync_prob``
+per step (the simulated teammates have all arrived); the sub-task is done on ``g{i}``.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from deeprm.envs.dynamics import StepOut, label_bits
+from deeprm.envs.grid import GridTensors, slip_actions
+from deeprm.envs.layout import GridMap
+from deeprm.tasks import local_propositions, team_propositions
+
+
+class _Base:
+    def __init__(self, m: GridMap, slip: float, device: torch.device | str) -> None:
+        if m.task != "rendezvous" or m.rendezvous is None or len(m.goals) != m.n_agents:
+            raise ValueError(f"map {m.name!r} is not a rendezvous map")
+        self.map = m
+        self.grid = GridTensors.build(m, device)
+        self.slip = float(slip)
+        self.device = torch.device(device)
+        self.w = self.grid.cell(m.rendezvous)
+
+    def _move(self, cells, actions, u_slip):
+        return self.grid.move[cells, slip_actions(actions, u_slip, self.slip)]
+
+
+class Team(_Base):
+    """All N agents in one grid; label over ``team_propositions('rendezvous', N)``."""
+
+    def __init__(self, m: GridMap, slip: float = 0.02, device: torch.device | str = "cpu"):
+        super().__init__(m, slip, device)
+        n = m.n_agents
+        self.n_movers = n
+        self.propositions = team_propositions("rendezvous", n)
+        self.flag_names = tuple(f"a{i}_on_w" for i in range(1, n + 1)) + ("rendezvous",) + tuple(
+            f"a{i}_at_goal" for i in range(1, n + 1)
+        )
+        self._starts = torch.tensor([self.grid.cell(s) for s in m.starts], device=self.device)
+        self._goals = torch.tensor([self.grid.cell(g) for g in m.goals], device=self.device)
+        # bit weights of r_i, l_i, r, g_i in the team alphabet: r_i at i, l_i at N+i, r at 2N
+        k = torch.arange(n, device=self.device)
+        self._w_r, self._w_l, self._w_g = 1 << k, 1 << (n + k), 1 << (2 * n + 1 + k)
+        self._bit_r = 1 << (2 * n)
+
+    def initial(self, batch: int) -> tuple[torch.Tensor, torch.Tensor]:
+        n = self.n_movers
+        cells = self._starts.expand(batch, n).clone()
+        flags = torch.zeros(batch, 2 * n + 1, dtype=torch.bool, device=self.device)
+        return cells, flags
+
+    def step(self, cells, flags, actions, u_slip, u_coin) -> StepOut:
+        del u_coin  # no simulated teammates in the team env
+        return self.events(flags, self._move(cells, actions, u_slip))
+
+    def special_cells(self, agent: int) -> tuple[int, ...]:
+        """Cells whose occupancy by ``agent`` the events depend on (for compilation)."""
+        return (self.w, int(self._goals[agent]))
+
+    def door_flags(self) -> tuple[int | None, ...]:
+        return (None,) * self.n_movers
+
+    def events(self, flags: torch.Tensor, new: torch.Tensor) -> StepOut:
+        """Label, next flags and team done, given the flags before the step and new cells."""
+        n = self.n_movers
+        reg, met, reached = flags[:, :n], flags[:, n], flags[:, n + 1 :]
+        r = ~met & reg.all(-1)  # everyone was registered on W before this step
+        phase = (~met & ~r)[:, None]
+        on_w = new == self.w
+        r_i, l_i = phase & ~reg & on_w, phase & reg & ~on_w
+        g_i = met[:, None] & ~reached & (new == self._goals)
+        label = (
+            (r_i.long() * self._w_r).sum(-1)
+            | (l_i.long() * self._w_l).sum(-1)
+            | (g_i.long() * self._w_g).sum(-1)
+            | (r.long() * self._bit_r)
+        )
+        new_reached = reached | g_i
+        new_flags = torch.cat([(reg | r_i) & ~l_i, (met | r)[:, None], new_reached], -1)
+        return StepOut(new, new_flags, label, new_reached.all(-1))
+
+
+class Isolated(_Base):
+    """Agent ``agent`` alone; label over its local ``(r_i, l_i, r, g_i)``."""
+
+    n_movers = 1
+    flag_names = ("on_w", "rendezvous", "at_goal")
+
+    def __init__(
+        self,
+        m: GridMap,
+        agent: int,
+        slip: float = 0.02,
+        sync_prob: float = 0.3,
+        device: torch.device | str = "cpu",
+    ):
+        super().__init__(m, slip, device)
+        self.agent = agent
+        self.sync_prob = float(sync_prob)
+        self.propositions = local_propositions("rendezvous", m.n_agents, agent)
+        self._start = self.grid.cell(m.starts[agent])
+        self.goal = self.grid.cell(m.goals[agent])
+
+    def initial(self, batch: int) -> tuple[torch.Tensor, torch.Tensor]:
+        cells = torch.full((batch, 1), self._start, dtype=torch.long, device=self.device)
+        return cells, torch.zeros(batch, 3, dtype=torch.bool, device=self.device)
+
+    def step(self, cells, flags, actions, u_slip, u_coin) -> StepOut:
+        new = self._move(cells, actions, u_slip)
+        reg, met, reached = flags.unbind(-1)
+        on_w = new[:, 0] == self.w
+        r_i, l_i = ~met & ~reg & on_w, ~met & reg & ~on_w
+        r = ~met & reg & on_w & (u_coin < self.sync_prob)  # stayed on W: teammates arrive
+        g = met & ~reached & (new[:, 0] == self.goal)
+        new_flags = torch.stack([(reg | r_i) & ~l_i, met | r, reached | g], -1)
+        return StepOut(new, new_flags, label_bits([r_i, l_i, r, g]), g)

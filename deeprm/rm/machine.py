@@ -1,0 +1,285 @@
+"""Reward machines M = <U, P, u0, uA, delta_u, delta_r> (paper Sec. 2.2).
+
+An RM is a finite set of states U with an initial state u0 and a final state uA, over a set of
+propositions P. Edges are labelled with *formulas*: conjunctions of literals, a literal being a
+proposition ``p`` or its negation ``!p``. A label L (a set of propositions, the propositions that
+hold at one step) satisfies a formula when every positive literal is in L and no negated one is.
+
+* ``delta_u(u, L)`` is the target of the unique edge out of ``u`` whose formula L satisfies; if
+  there is none, the RM stays in ``u``. Determinism is checked when an RM is built: two edges
+  leaving one state must contradict each other (some ``p`` positive in one and ``!p`` in the
+  other), otherwise some label would satisfy both.
+* Every edge has at least one positive literal, so the empty label never moves an RM (and can be
+  dropped from traces), and there are no self-loop edges (staying is implicit).
+* uA has no outgoing edges, and ``delta_r(u, u') = 1`` exactly when ``u != uA`` and ``u' = uA``.
+* A trace ``lambda = <L_0, ..., L_n>`` is traversed as ``v_0 = u0, v_{i+1} = delta_u(v_i, L_i)``;
+  it is a goal trace of the RM when ``v_{n+1} = uA`` and an incomplete trace otherwise.
+
+**Set vs sequential semantics.** The paper (and the formulas above) read a label as a set. The
+original code of Neary et al. instead feeds the events of one label to the RM one after another
+as singleton labels. The two differ only when a label holds several events, e.g. ThreeButtons'
+team environment can emit ``{a2br, a3br}`` in one step: from u2 the global RM's edges are
+``a2br & !a3br`` and ``a3br & !a2br``, so in set semantics the label satisfies neither and the RM
+stays in u2, while sequentially it goes u2 -> u3 -> u5. Pass ``sequential=True`` for the original
+behaviour: the events are applied in the label's order if it is a list or tuple, else in the RM's
+proposition order, and the reward is collected if uA is entered at any point.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field, replace
+from functools import cache
+
+from deeprm.rm.errors import RMError, name_list, unknown
+
+Label = frozenset[str]
+NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+
+
+@cache
+def natural_key(name: str) -> tuple[str | int, ...]:
+    """Sort key that orders ``r2`` before ``r10``."""
+    return tuple(int(c) if i % 2 else c for i, c in enumerate(re.split(r"(\d+)", name)))
+
+
+def check_name(kind: str, name: object, field_name: str | None = None) -> str:
+    """``name`` if it is a valid state/proposition name (an identifier), else RMError."""
+    if not isinstance(name, str) or not NAME_RE.match(name):
+        raise RMError(
+            f"invalid {kind} name {name!r} (expected letters, digits and _)", field=field_name
+        )
+    return name
+
+
+def parse_literal(literal: str) -> tuple[str, bool]:
+    """``"!p"`` -> ``("p", False)``, ``"p"`` -> ``("p", True)``."""
+    if not isinstance(literal, str):
+        raise RMError(f"invalid literal {literal!r} (expected a string 'p' or '!p')")
+    literal = literal.strip()
+    positive = not literal.startswith("!")
+    name = literal if positive else literal[1:].strip()
+    if not NAME_RE.match(name):
+        raise RMError(f"invalid literal {literal!r} (expected 'p' or '!p')")
+    return name, positive
+
+
+@dataclass(frozen=True)
+class Edge:
+    """An edge ``src -> dst`` taken when the label satisfies ``formula``.
+
+    ``formula`` is a conjunction of literals such as ``("a2lr", "!br")``; a string
+    ``"a2lr & !br"`` is accepted too. It is stored canonically: positive literals, then negated
+    ones, each in natural order, without duplicates.
+    """
+
+    src: str
+    dst: str
+    formula: tuple[str, ...]
+    positives: frozenset[str] = field(init=False, repr=False, compare=False)
+    negatives: frozenset[str] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.formula, str):
+            literals = self.formula.split("&") if self.formula.strip() else []
+        else:
+            literals = list(self.formula)
+        parsed = [parse_literal(lit) for lit in literals]
+        pos = frozenset(n for n, positive in parsed if positive)
+        neg = frozenset(n for n, positive in parsed if not positive)
+        if not parsed:
+            raise RMError("empty formula")
+        if pos & neg:
+            p = min(pos & neg, key=natural_key)
+            raise RMError(f"contradictory formula ({p} and !{p})")
+        if not pos:
+            raise RMError(
+                f"formula '{' & '.join(lit.strip() for lit in literals)}' has no positive literal "
+                "(every edge needs one, so that the empty label never moves an RM)"
+            )
+        formula = tuple(sorted(pos, key=natural_key)) + tuple(
+            "!" + n for n in sorted(neg, key=natural_key)
+        )
+        object.__setattr__(self, "formula", formula)
+        object.__setattr__(self, "positives", pos)
+        object.__setattr__(self, "negatives", neg)
+
+    def satisfied_by(self, label: Label) -> bool:
+        """Whether the label (a set of propositions) satisfies the formula."""
+        return self.positives <= label and self.negatives.isdisjoint(label)
+
+    def overlaps(self, other: Edge) -> bool:
+        """Whether some label satisfies both formulas (no literal of one contradicts the other)."""
+        return self.positives.isdisjoint(other.negatives) and other.positives.isdisjoint(
+            self.negatives
+        )
+
+    @property
+    def formula_str(self) -> str:
+        return " & ".join(self.formula)
+
+    def __str__(self) -> str:
+        return f"{self.src} -> {self.dst} : {self.formula_str}"
+
+
+@dataclass(frozen=True, repr=False)
+class RewardMachine:
+    """A deterministic RM; see the module docstring for the semantics.
+
+    ``states`` lists U (u0 first and uA last by convention). ``edges`` are stored sorted by
+    source, target and formula, so that machines with the same edges compare equal.
+    """
+
+    propositions: tuple[str, ...]
+    states: tuple[str, ...]
+    u0: str
+    uA: str
+    edges: tuple[Edge, ...]
+    _index: dict[str, int] = field(init=False, compare=False)
+    _out: dict[str, tuple[Edge, ...]] = field(init=False, compare=False)
+
+    def __post_init__(self) -> None:
+        props = self._names("proposition", self.propositions)
+        states = self._names("state", self.states)
+        index = {s: i for i, s in enumerate(states)}
+        for name, value in (("initial", self.u0), ("final", self.uA)):
+            if value not in index:
+                raise RMError(f"{name} state: {unknown('state', value, states)}", field=name)
+        if self.u0 == self.uA:
+            raise RMError(f"the initial and final states must differ ({self.u0})", field="final")
+        out: dict[str, list[Edge]] = {s: [] for s in states}
+        known = set(props)
+        for edge in self.edges:
+            self._check_edge(edge, index, known, props)
+            for other in out[edge.src]:
+                if edge.overlaps(other):
+                    raise RMError(
+                        f"non-deterministic: edges '{other}' and '{edge}' leave {edge.src} and "
+                        "a label can satisfy both (make one formula negate a positive literal "
+                        "of the other)",
+                        edges=(other, edge),
+                    )
+            out[edge.src].append(edge)
+        edges = tuple(sorted(self.edges, key=lambda e: (index[e.src], index[e.dst], e.formula)))
+        object.__setattr__(self, "propositions", props)
+        object.__setattr__(self, "states", states)
+        object.__setattr__(self, "edges", edges)
+        object.__setattr__(self, "_index", index)
+        object.__setattr__(self, "_out", {s: tuple(es) for s, es in out.items()})
+
+    @staticmethod
+    def _names(kind: str, names: Sequence[str]) -> tuple[str, ...]:
+        if isinstance(names, str):
+            raise RMError(
+                f"{kind}s: expected a sequence of names, got the string {names!r}", field=f"{kind}s"
+            )
+        seen: set[str] = set()
+        for name in names:
+            check_name(kind, name, f"{kind}s")
+            if name in seen:
+                raise RMError(f"duplicate {kind} {name!r}", field=f"{kind}s")
+            seen.add(name)
+        return tuple(names)
+
+    def _check_edge(
+        self, edge: Edge, index: dict[str, int], known: set[str], props: tuple[str, ...]
+    ) -> None:
+        if not isinstance(edge, Edge):
+            raise RMError(f"expected an Edge, got {edge!r}")
+        for end in (edge.src, edge.dst):
+            if end not in index:
+                raise RMError(unknown("state", end, tuple(index)), edges=(edge,))
+        for name in sorted(edge.positives | edge.negatives, key=natural_key):
+            if name not in known:
+                raise RMError(
+                    f"edge '{edge}': {unknown('proposition', name, props)}", edges=(edge,)
+                )
+        if edge.src == self.uA:
+            raise RMError(f"edge '{edge}' leaves the final state {self.uA}", edges=(edge,))
+        if edge.src == edge.dst:
+            raise RMError(f"self-loop edge '{edge}' (staying is implicit)", edges=(edge,))
+
+    @classmethod
+    def trivial(cls, propositions: Sequence[str]) -> RewardMachine:
+        """The RM {u0, uA} without edges (paper Alg. 1, InitializeRM): no trace is a goal trace."""
+        return cls(tuple(propositions), ("u0", "uA"), "u0", "uA", ())
+
+    # -- structure -----------------------------------------------------------------------------
+    @property
+    def n_states(self) -> int:
+        return len(self.states)
+
+    def index(self, u: str) -> int:
+        """Position of state ``u`` in ``states``."""
+        try:
+            return self._index[u]
+        except KeyError:
+            raise RMError(unknown("state", u, self.states)) from None
+
+    def outgoing(self, u: str) -> tuple[Edge, ...]:
+        """The edges leaving ``u``."""
+        self.index(u)
+        return self._out[u]
+
+    def with_propositions(self, propositions: Sequence[str]) -> RewardMachine:
+        """The same RM over ``propositions``, which must include all of ``self.propositions``."""
+        wanted = set(propositions)
+        missing = [p for p in self.propositions if p not in wanted]
+        if missing:
+            raise RMError(f"with_propositions: missing {name_list(missing)}")
+        return replace(self, propositions=tuple(propositions))
+
+    # -- semantics -----------------------------------------------------------------------------
+    def delta_u(self, u: str, label: Iterable[str]) -> str:
+        """delta_u(u, L): the target of the edge out of ``u`` that L satisfies, else ``u``."""
+        label = label if isinstance(label, frozenset) else frozenset(label)
+        for edge in self.outgoing(u):
+            if edge.satisfied_by(label):
+                return edge.dst
+        return u
+
+    def delta_r(self, u: str, u_next: str) -> float:
+        """delta_r(u, u') = 1 when the transition enters uA, else 0."""
+        return 1.0 if u != self.uA and u_next == self.uA else 0.0
+
+    def _events(self, label: Iterable[str]) -> list[str]:
+        if isinstance(label, (list, tuple)):
+            return list(label)
+        label = set(label)
+        return [p for p in self.propositions if p in label]
+
+    def step(self, u: str, label: Iterable[str], sequential: bool = False) -> tuple[str, float]:
+        """``(u', r)`` after observing ``label`` in ``u``; see the module docstring for modes."""
+        if not sequential:
+            u_next = self.delta_u(u, label)
+        else:
+            u_next = u
+            for event in self._events(label):
+                if u_next == self.uA:
+                    break
+                u_next = self.delta_u(u_next, (event,))
+        return u_next, self.delta_r(u, u_next)
+
+    def traverse(self, trace: Iterable[Iterable[str]], sequential: bool = False) -> list[str]:
+        """The traversal ``[v_0, ..., v_n]`` (``len(trace) + 1`` states) of a trace from u0."""
+        states = [self.u0]
+        for label in trace:
+            states.append(self.step(states[-1], label, sequential)[0])
+        return states
+
+    def accepts(self, trace: Iterable[Iterable[str]], sequential: bool = False) -> bool:
+        """Whether ``trace`` is a goal trace (its traversal ends in uA)."""
+        return self.traverse(trace, sequential)[-1] == self.uA
+
+    # -- display -------------------------------------------------------------------------------
+    def __str__(self) -> str:
+        from deeprm.rm.io_text import to_text
+
+        return to_text(self)
+
+    def __repr__(self) -> str:
+        return (
+            f"RewardMachine(states={self.n_states}, edges={len(self.edges)}, "
+            f"propositions={self.propositions!r})"
+        )
