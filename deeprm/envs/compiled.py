@@ -39,7 +39,7 @@ def slip_class(u_slip: torch.Tensor, bounds: torch.Tensor) -> torch.Tensor:
     """The class k (0 intended, 1 left, 2 right) of each slip uniform, as
     :func:`deeprm.envs.grid.slip_actions` decides it: ``u >= 1 - slip`` turns, and
     ``u >= 1 - slip/2`` turns right."""
-    return torch.bucketize(u_slip, bounds, right=True)
+    return torch.bucketize(u_slip.contiguous(), bounds, right=True)
 
 
 def _flag_weights(n_flags: int, device) -> torch.Tensor:

@@ -1,0 +1,260 @@
+"""RM induction benchmark: our clingo inducer against the ground truth and a peer tool.
+
+    python benchmarks/induction.py [--quick] [--timeout 120] [--cases NAME ...] [--no-peer]
+
+Cases (``--cases`` takes names or shell patterns, e.g. ``'rand-*'``):
+
+* ``tb-a1`` .. ``tb-a3``, ``rv-a1``, ``rv-a2``: the local RMs of ThreeButtons and
+  Rendezvous (N=2), from random-action episodes in each agent's isolated env
+  (:func:`~deeprm.induction.collect.collect_isolated`);
+* ``tb-global``, ``rv-global``: the global RMs (8 states each) from team episodes under the
+  noisy sub-goal policy (:func:`~deeprm.induction.collect.collect_team`);
+* ``rand-<n>-s<seed>``: random minimal RMs of n states over 6-10 propositions, from 500
+  label walks each (:func:`~deeprm.induction.collect.random_rm`, ``rm_walk_traces``);
+* ``<task RM>-walk`` (e.g. ``tb-global-walk``): the same ground-truth RMs from label walks
+  (``rm_walk_traces``) instead of episodes. The envs gate every event by the task's progress,
+  so in their traces the sub-task's last event (``g``, ``br``, ``g_i``) occurs only at the
+  goal and ``u0 -last event-> uA`` is consistent with all of them: the minimal RM learnt
+  from episodes has 2 states (Rendezvous' global 4: either goal may come first). Walks put
+  events in any order, so the truth's structure is needed to fit them.
+
+Per case: distinct traces (goal / all), prefix-tree nodes, states (truth / learnt), solver
+calls, seconds per call (``n:s`` per state count tried) and in total, whether the learnt RM
+is equivalent to the truth on single-event labels (finite data need not force that: a
+minimal RM consistent with every trace may differ on traces never seen), and the peer
+dfa-identify on the same examples (goal traces accepted, incomplete rejected, one symbol
+per distinct label, empty labels stripped) with the speed-up of ours over it.
+
+``--timeout`` is each case's time budget for ours (all solver calls together) and for the
+peer (killed after it; ``--peer-timeout`` sets the peer's apart). The peer
+runs in its own venv, ``benchmarks/peers/venv``, created on first use: it pins packages the
+project must not inherit, so it is never a dependency of ``deeprm``. Progress goes to
+stderr, the table to stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import fnmatch
+import json
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+
+from deeprm.envs.named import get_map
+from deeprm.induction.collect import collect_isolated, collect_team, random_rm, rm_walk_traces
+from deeprm.induction.inducer import Inducer
+from deeprm.induction.traces import TraceSet, strip_empty
+from deeprm.rm import RewardMachine, equivalent, task_rms
+
+HERE = Path(__file__).resolve().parent
+PEER_VENV = HERE / "peers" / "venv"
+PEER_RUNNER = HERE / "peer_dfa_identify.py"
+RANDOM_PROPS = {4: 6, 6: 7, 8: 8, 10: 9, 12: 10}
+MAX_STATES = 16
+TINY = 0.05  # seconds; below this for both tools a speed-up is noise
+GLOBAL_WALK_BIAS = 0.35  # the global RMs need 6+ events in order: steer the walks harder
+COLUMNS = ("case", "episodes/walks", "traces (goal/all)", "tree", "states (truth/learnt)", "calls",
+           "s per call (n:s)", "total s", "equivalent", "dfa-identify s (states)", "speed-up")
+
+
+@dataclass
+class Case:
+    """One induction problem: the truth and how to make its traces (``episodes`` of them)."""
+
+    name: str
+    truth: RewardMachine
+    episodes: int
+    make: Callable[[], TraceSet]
+
+
+def cases(quick: bool) -> list[Case]:
+    iso, team, walks = (100, 2000, 1000) if quick else (300, 10000, 3000)
+    out, walk_cases = [], []
+    for task, map_name, n, prefix in (("three-buttons", "three-buttons", 3, "tb"),
+                                      ("rendezvous", "rendezvous", 2, "rv")):
+        m = get_map(map_name)
+        glob, local = task_rms(task, n)
+        for i, rm in enumerate(local):
+            out.append(Case(f"{prefix}-a{i + 1}", rm, iso,
+                            lambda m=m, i=i: collect_isolated(m, i, iso, seed=0)))
+            walk_cases.append(Case(f"{prefix}-a{i + 1}-walk", rm, 500,
+                                   lambda rm=rm: rm_walk_traces(rm, 500, seed=0)))
+        out.append(Case(f"{prefix}-global", glob, team,
+                        lambda m=m: collect_team(m, team, seed=0)))
+        walk_cases.append(Case(f"{prefix}-global-walk", glob, walks, lambda rm=glob: (
+            rm_walk_traces(rm, walks, p_goal_bias=GLOBAL_WALK_BIAS, seed=0))))
+    sizes, seeds = ((4, 6, 8), (0,)) if quick else ((4, 6, 8, 10, 12), (0, 1))
+    for size in sizes:
+        for seed in seeds:
+            rm = random_rm(size, RANDOM_PROPS[size], seed)
+            out.append(Case(f"rand-{size}-s{seed}", rm, 500,
+                            lambda rm=rm, seed=seed: rm_walk_traces(rm, 500, seed=seed)))
+    if quick:
+        walk_cases = [c for c in walk_cases if c.name.endswith("global-walk")]
+    return out + walk_cases
+
+
+def log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+# -- ours --------------------------------------------------------------------------------------
+def learn(traces: TraceSet, propositions: tuple[str, ...], budget: float
+          ) -> tuple[RewardMachine | None, str, list, int]:
+    """LearnRM with ``budget`` seconds for the whole case: ``(rm, status, calls, tree
+    nodes)``. One state count per ``Inducer.learn`` call (``max_states`` raised by one each
+    time), so every call gets the time left and the solver is kept between state counts."""
+    inducer = Inducer(propositions, max_states=2, timeout=budget)
+    inducer.add(traces)
+    calls: list = []
+    while True:
+        res = inducer.learn()
+        calls += res.calls
+        left = budget - sum(c.seconds for c in calls)
+        if res.status != "max_states" or inducer.n_states >= MAX_STATES:
+            return res.rm, res.status, calls, res.tree_nodes
+        if left <= 0:
+            return None, "timeout", calls, res.tree_nodes
+        inducer.max_states += 1
+        inducer.n_states += 1
+        inducer.timeout = left
+
+
+def _mark(call: object) -> str:
+    """``(t)``: timed out without a model; ``*``: stopped with a model not proven optimal
+    (fewest edges); the state count of a call with a model is minimal either way."""
+    if getattr(call, "sat", None) is None:
+        return "(t)"
+    return "" if getattr(call, "optimal", True) else "*"
+
+
+def run_ours(case: Case, traces: TraceSet, budget: float) -> dict:
+    learnt, status, calls, tree = learn(traces, case.truth.propositions, budget)
+    seconds = sum(c.seconds for c in calls)
+    if learnt is None:
+        states, equiv = f"{case.truth.n_states} / ?", f"- ({status})"
+    else:
+        states = f"{case.truth.n_states} / {learnt.n_states}"
+        equiv = "yes" if equivalent(learnt, case.truth, labels="events")[0] else "no"
+    per_call = " ".join(f"{c.n_states}:{c.seconds:.2f}{_mark(c)}" for c in calls)
+    log(f"[{case.name}] ours: {status}, states {states}, {seconds:.2f} s")
+    return {"tree": str(tree), "states": states, "calls": str(len(calls)),
+            "per_call": per_call, "total": f"{seconds:.2f}", "equivalent": equiv,
+            "_seconds": seconds, "_ok": learnt is not None}
+
+
+# -- the peer ----------------------------------------------------------------------------------
+def peer_python() -> tuple[Path | None, str]:
+    """The peer venv's python (created and installed on first use), or None and why not."""
+    python = PEER_VENV / "bin" / "python"
+    if python.exists() and _has_peer(python):
+        return python, ""
+    log(f"creating {PEER_VENV} and installing dfa-identify (once) ...")
+    try:
+        subprocess.run([sys.executable, "-m", "venv", str(PEER_VENV)], check=True,
+                       capture_output=True, text=True, timeout=300)
+        subprocess.run([str(python), "-m", "pip", "install", "-q", "dfa-identify"], check=True,
+                       capture_output=True, text=True, timeout=900)
+    except subprocess.CalledProcessError as e:
+        return None, f"pip could not install dfa-identify: {(e.stderr or '').strip()[-300:]}"
+    except (OSError, subprocess.TimeoutExpired) as e:
+        return None, f"could not set up the dfa-identify venv: {e}"
+    return (python, "") if _has_peer(python) else (None, "dfa-identify does not import")
+
+
+def _has_peer(python: Path) -> bool:
+    probe = subprocess.run([str(python), "-c", "import dfa_identify"], capture_output=True)
+    return probe.returncode == 0
+
+
+def peer_examples(traces: TraceSet) -> dict[str, list[list[str]]]:
+    """Goal traces as accepted words, incomplete as rejected; a symbol per label
+    (its propositions joined by ``+``), empty labels stripped, duplicates merged."""
+    def words(ts: set) -> list[list[str]]:
+        stripped = {tuple("+".join(sorted(label)) for label in strip_empty(t)) for t in ts}
+        return [list(w) for w in sorted(stripped, key=lambda w: (len(w), w))]
+
+    return {"accepting": words(traces.goal), "rejecting": words(traces.incomplete)}
+
+
+def run_peer(python: Path, traces: TraceSet, timeout: float) -> tuple[str, float | None]:
+    """``(cell text, seconds or None)`` of dfa-identify on the examples of ``traces``."""
+    data = json.dumps(peer_examples(traces))
+    env = {**os.environ, "PYTHONHASHSEED": "0"}
+    try:
+        out = subprocess.run([str(python), str(PEER_RUNNER)], input=data, text=True,
+                             capture_output=True, timeout=timeout, env=env)
+    except subprocess.TimeoutExpired:
+        return f"timeout ({timeout:.0f} s)", None
+    if out.returncode != 0:
+        last = (out.stderr.strip().splitlines() or ["?"])[-1]
+        log(f"dfa-identify failed: {out.stderr.strip()[-500:]}")
+        return f"error: {last[:40]}", None
+    res = json.loads(out.stdout)
+    return f"{res['seconds']:.2f} ({res['states']})", res["seconds"]
+
+
+def _speedup(ours: float | None, peer: float | None, peer_timeout: float | None) -> str:
+    """Peer time over ours; a lower bound if the peer timed out; "-" if not meaningful."""
+    if ours is None:
+        return "-"
+    if peer is not None:
+        return "-" if max(ours, peer) < TINY else f"{peer / max(ours, 1e-3):.1f}x"
+    return "-" if peer_timeout is None else f">{peer_timeout / max(ours, 1e-3):.0f}x"
+
+
+# -- table -------------------------------------------------------------------------------------
+def table(rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "|".join("---" for _ in COLUMNS) + "|"]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="fewer traces and cases")
+    ap.add_argument("--timeout", type=float, default=120.0, help="seconds per case")
+    ap.add_argument("--peer-timeout", type=float, help="seconds per case for dfa-identify "
+                    "(default: --timeout)")
+    ap.add_argument("--cases", nargs="+", metavar="NAME", help="case names or patterns")
+    ap.add_argument("--no-peer", action="store_true", help="skip dfa-identify")
+    args = ap.parse_args(argv)
+    peer_timeout = args.timeout if args.peer_timeout is None else args.peer_timeout
+    torch.set_num_threads(1)
+    selected = [c for c in cases(args.quick)
+                if not args.cases or any(fnmatch.fnmatch(c.name, p) for p in args.cases)]
+    if not selected:
+        ap.error(f"no case matches {' '.join(args.cases)}")
+    python, why = (None, "skipped (--no-peer)") if args.no_peer else peer_python()
+    if python is None:
+        log(f"dfa-identify unavailable: {why}")
+    rows = []
+    for case in selected:
+        t0 = time.perf_counter()
+        traces = case.make()
+        log(f"[{case.name}] {case.episodes} episodes or walks -> {len(traces.goal)} goal / "
+            f"{len(traces)} traces in {time.perf_counter() - t0:.1f} s")
+        ours = run_ours(case, traces, args.timeout)
+        peer, speedup = "unavailable", "-"
+        if python is not None:
+            peer, peer_s = run_peer(python, traces, peer_timeout)
+            log(f"[{case.name}] dfa-identify: {peer}")
+            speedup = _speedup(ours["_seconds"] if ours["_ok"] else None, peer_s,
+                               peer_timeout if peer.startswith("timeout") else None)
+        rows.append([case.name, str(case.episodes), f"{len(traces.goal)}/{len(traces)}",
+                     ours["tree"], ours["states"], ours["calls"], ours["per_call"],
+                     ours["total"], ours["equivalent"], peer, speedup])
+    print(table(rows))
+    if python is None:
+        print(f"\ndfa-identify: {why}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,38 @@
+"""Run the peer tool dfa-identify (SAT-based minimal DFA identification) on one example set.
+
+    benchmarks/peers/venv/bin/python benchmarks/peer_dfa_identify.py < examples.json
+
+Runs inside the peer's own venv (``benchmarks/peers/venv``, made by
+``benchmarks/induction.py``), never in the project's: dfa-identify pins versions the project
+must not inherit. Reads ``{"accepting": [[symbol, ...], ...], "rejecting": [...]}`` from
+stdin (a symbol is any string; here one per distinct non-empty label) and prints
+``{"states": n, "seconds": s}`` (``states`` is null if no DFA was found). The parent enforces
+the timeout by killing this process.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+RECURSION_LIMIT = 100_000  # dfa-identify recurses along the prefix tree of the examples
+
+
+def main() -> None:
+    from dfa_identify import find_dfa
+
+    sys.setrecursionlimit(RECURSION_LIMIT)
+    data = json.load(sys.stdin)
+    accepting = [tuple(w) for w in data["accepting"]]
+    rejecting = [tuple(w) for w in data["rejecting"]]
+    t0 = time.perf_counter()
+    dfa = find_dfa(accepting=accepting, rejecting=rejecting)
+    seconds = time.perf_counter() - t0
+    states = None if dfa is None else len(dfa.states())
+    json.dump({"states": states, "seconds": seconds}, sys.stdout)
+    print()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,65 @@
+"""``python -m deeprm.induction TRACES.jsonl``: learn the minimal RM of a trace file.
+
+Prints the learnt RM (text format by default; ``--json`` in the RM JSON schema, ``--dot``
+for Graphviz) on stdout and, on stderr, each state count tried with its outcome and time.
+Exit status: 0 learnt, 1 no RM found (timeout or ``--max-states``), 2 bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from deeprm.induction.inducer import Inducer
+from deeprm.induction.traces import TraceError, TraceSet
+from deeprm.rm import RMError, to_dot, to_json, to_text
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m deeprm.induction",
+                                description=__doc__.split("\n")[0].split(": ", 1)[1])
+    p.add_argument("traces", help="JSON Lines: {\"outcome\": \"goal\"|\"incomplete\", "
+                                  "\"labels\": [[...], ...]} per line")
+    p.add_argument("--max-states", type=int, default=16, metavar="N")
+    p.add_argument("--timeout", type=float, default=None, metavar="S",
+                   help="seconds per state count (default: none)")
+    p.add_argument("--noise", type=int, default=0, metavar="K",
+                   help="tolerate up to K mislabelled example traces")
+    p.add_argument("--props", default=None,
+                   help="fixed comma-separated proposition set (default: those in the file)")
+    fmt = p.add_mutually_exclusive_group()
+    fmt.add_argument("--json", action="store_true")
+    fmt.add_argument("--dot", action="store_true")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        props = [p for p in args.props.split(",") if p] if args.props else None
+        traces = TraceSet.load(args.traces, props)
+        if len(traces) == 0:
+            raise TraceError(f"{args.traces}: no traces")
+        inducer = Inducer(props or traces.observed, max_states=args.max_states,
+                          timeout=args.timeout, noise=args.noise)
+        print(f"{len(traces.goal)} goal and {len(traces.incomplete)} incomplete traces, "
+              f"propositions {' '.join(inducer.propositions)}", file=sys.stderr)
+        result = inducer.learn(traces)
+    except (TraceError, RMError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    for c in result.calls:
+        outcome = {True: "sat", False: "unsat", None: "timeout"}[c.sat]
+        print(f"  {c.n_states} states: {outcome:<7} {c.seconds:8.3f} s  ({c.rounds} rounds, "
+              f"{c.solver_nodes}/{c.tree_nodes} tree nodes in the solver)", file=sys.stderr)
+    print(result.message + (f", {result.violated} example(s) given up"
+                            if result.violated else ""), file=sys.stderr)
+    if result.rm is None:
+        return 1
+    print(to_json(result.rm) if args.json else to_dot(result.rm) if args.dot
+          else to_text(result.rm), end="" if args.json or args.dot else "")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,300 @@
+"""LearnRM (paper, Algorithm 1) on clingo: the RM with the fewest states consistent with
+goal and incomplete traces.
+
+``Inducer.learn()`` starts at the current number of states (initially 2: u0 and uA) and
+adds one state at a time until the encoding (``rm.lp``) is satisfiable, so the result is
+minimal. At each state count the solver works on a *subset* of the examples that grows by
+counterexamples (``subset=True``): a subset is a relaxation, so "unsatisfiable" on it is
+final, and a model is accepted only once it classifies every trace correctly; otherwise the
+shortest misclassified traces join the subset and the solver continues. The subset lives in
+one clingo ``Control`` per state count and grows by multi-shot grounding (``incremental``):
+only new tree nodes are grounded and the solver keeps what it has learnt, also across calls
+as Algorithm 1 adds traces. Among minimal-state RMs clingo returns one with the fewest edges,
+then the fewest literals, on the subset (``optimise``).
+
+Each call has a timeout per state count; on timeout the result says so (``status=
+"timeout"``) and carries no RM, never a wrong one. Solver settings are deterministic: the
+same traces give the same RM.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from importlib import resources
+
+import clingo
+
+from deeprm.induction.simplify import simplify
+from deeprm.induction.traces import TraceError, TraceSet, _order, strip_empty
+from deeprm.induction.tree import PrefixTree
+from deeprm.rm import RewardMachine
+from deeprm.rm.machine import Edge
+
+ENCODING = resources.files("deeprm.induction").joinpath("rm.lp").read_text(encoding="utf-8")
+
+
+@dataclass(frozen=True)
+class CallStats:
+    """The work at one state count: outcome (None: timed out), seconds, solver rounds,
+    the examples (tree nodes) the solver saw out of all, whether the optimum was proven."""
+
+    n_states: int
+    sat: bool | None
+    seconds: float
+    rounds: int
+    solver_nodes: int
+    tree_nodes: int
+    optimal: bool = True
+
+
+@dataclass
+class InductionResult:
+    rm: RewardMachine | None
+    status: str  # "ok" | "timeout" | "max_states"
+    calls: list[CallStats] = field(default_factory=list)
+    tree_nodes: int = 0
+    violated: int = 0  # example traces given up on (noise mode)
+
+    @property
+    def seconds(self) -> float:
+        return sum(c.seconds for c in self.calls)
+
+    @property
+    def message(self) -> str:
+        last = self.calls[-1] if self.calls else None
+        if self.status == "ok":
+            return f"learnt an RM with {self.rm.n_states} states in {self.seconds:.2f} s"
+        if self.status == "timeout" and last is not None:
+            return f"no RM found within {last.seconds:.1f} s at {last.n_states} states"
+        return f"no RM with at most {last.n_states if last else '?'} states fits the traces"
+
+
+class Inducer:
+    """Stateful LearnRM for one agent: keeps the examples, state count and solver."""
+
+    def __init__(
+        self,
+        propositions: Sequence[str],
+        *,
+        max_states: int = 16,
+        timeout: float | None = None,
+        noise: int = 0,
+        incremental: bool = True,
+        subset: bool = True,
+        optimise: bool = True,
+        opt_conflicts: int = 20_000,
+        batch: int = 16,
+        configuration: str = "handy",
+    ) -> None:
+        if not propositions or len(set(propositions)) != len(propositions):
+            raise ValueError(f"propositions must be distinct and non-empty: {propositions}")
+        if max_states < 2:
+            raise ValueError(f"max_states must be >= 2, got {max_states}")
+        if noise < 0:
+            raise ValueError(f"noise must be >= 0, got {noise}")
+        if timeout is not None and timeout <= 0:
+            raise ValueError(f"timeout must be positive, got {timeout}")
+        self.propositions = tuple(propositions)
+        self._prop = {p: i for i, p in enumerate(self.propositions)}
+        self.max_states, self.timeout, self.noise = max_states, timeout, noise
+        # the noise budget is one sum over all examples: one batch, all examples
+        self.incremental = incremental and noise == 0
+        self.subset = subset and noise == 0
+        self.optimise, self.batch, self.configuration = optimise, batch, configuration
+        self.opt_conflicts = opt_conflicts
+        self.n_states = 2
+        self.tree = PrefixTree()
+        self._goal: set = set()
+        self._incomplete: set = set()
+        self._ctl: clingo.Control | None = None
+        self._ctl_n = 0
+
+    # -- examples ------------------------------------------------------------------------
+    def add(self, traces: TraceSet) -> int:
+        """Insert traces not seen before into the prefix tree; returns how many were new."""
+        unknown = set(traces.observed) - set(self.propositions)
+        if unknown:
+            raise TraceError(f"traces use propositions {', '.join(sorted(unknown))} outside "
+                             f"the inducer's set {' '.join(self.propositions)}")
+        new = 0
+        for kind, traces_, seen in (("accept", traces.goal, self._goal),
+                                    ("reject", traces.incomplete, self._incomplete)):
+            for t in sorted({strip_empty(t) for t in traces_} - seen, key=_order):
+                seen.add(t)
+                new += 1
+                self._mark(self.tree.insert(t), kind)
+        return new
+
+    def _mark(self, node: int, kind: str) -> None:
+        t = self.tree
+        other = t.reject if kind == "accept" else t.accept
+        contradiction = node in other or (
+            self._has_mark_above(node, t.accept) if kind == "reject"
+            else self._has_mark_below(node, t.reject))
+        if contradiction and self.noise == 0:
+            raise TraceError("contradicting examples: a trace is both a goal trace and an "
+                             "incomplete one (or an incomplete trace extends a goal trace); "
+                             "use noise > 0 to tolerate mislabelled traces")
+        getattr(t, kind).add(node)
+        t.weight[node, kind] = t.weight.get((node, kind), 0) + 1
+
+    def _has_mark_above(self, node: int, marks: set[int]) -> bool:
+        return any(n in marks for n in self.tree.path(node)[:-1])
+
+    def _has_mark_below(self, node: int, marks: set[int]) -> bool:
+        stack = list(self.tree.children[node].values())
+        while stack:
+            c = stack.pop()
+            if c in marks:
+                return True
+            stack.extend(self.tree.children[c].values())
+        return False
+
+    # -- the solver ------------------------------------------------------------------------
+    def _new_control(self, n: int) -> None:
+        args = [f"--configuration={self.configuration}", "--seed=0", "-c", f"n={n}",
+                "-c", f"noise={self.noise}"]
+        ctl = clingo.Control(args, logger=lambda code, msg: None)
+        ctl.add("base", [], ENCODING)
+        ctl.add("base", [], " ".join(f"prop({i})." for i in range(len(self.propositions))))
+        ctl.ground([("base", [])])
+        self._ctl, self._ctl_n, self._step = ctl, n, 0
+        self._nodes: set[int] = {0}  # tree nodes grounded in this solver
+        self._labels: set[int] = set()
+        self._marks: set[int] = set()  # example nodes grounded
+
+    def _ground(self, examples: list[int]) -> None:
+        """Ground the paths to ``examples`` and their marks as the next batch."""
+        t, k = self.tree, self._step + 1
+        facts = []
+        for ex in examples:
+            for c in t.path(ex):
+                if c in self._nodes:
+                    continue
+                self._nodes.add(c)
+                lid = t.via[c]
+                if lid not in self._labels:
+                    self._labels.add(lid)
+                    facts.append(f"label({lid},{k}).")
+                    facts += [f"lab({lid},{self._prop[p]})." for p in sorted(t.labels[lid])]
+                facts.append(f"node({c},{k}). child({t.parent[c]},{c},{lid},{k}).")
+            if ex not in self._marks:
+                self._marks.add(ex)
+                for kind in ("accept", "reject"):
+                    if ex in getattr(t, kind):
+                        facts.append(f"{kind}({ex},{t.weight[ex, kind]},{k}).")
+        if not facts:
+            return
+        self._step = k
+        self._ctl.add(f"data{k}", [], "\n".join(facts))
+        self._ctl.ground([(f"data{k}", []), ("examples", [clingo.Number(k)])])
+
+    def _solve(self, deadline: float | None, optimise: bool
+               ) -> tuple[bool | None, list | None, bool]:
+        """(sat or None on timeout, best model's symbols, finished)."""
+        conf = self._ctl.configuration.solve
+        conf.opt_mode = "opt" if optimise else "ignore"
+        # a conflict budget (not a time budget) keeps the optimisation deterministic
+        conf.solve_limit = str(self.opt_conflicts) if optimise else "umax"
+        models: list = []
+        with self._ctl.solve(on_model=lambda m: models.append(m.symbols(shown=True)),
+                             async_=True) as handle:
+            wait = -1.0 if deadline is None else max(deadline - time.perf_counter(), 0.0)
+            finished = handle.wait(wait)
+            if not finished:
+                handle.cancel()
+            result = handle.get()
+        if finished and models:
+            return True, models[-1], not result.unknown
+        if finished:
+            return (False if result.unsatisfiable else None), None, True
+        return (True, models[-1], False) if models else (None, None, False)
+
+    def _learn_at(self, n: int) -> tuple[CallStats, RewardMachine | None, int]:
+        t0 = time.perf_counter()
+        deadline = None if self.timeout is None else t0 + self.timeout
+        if self._ctl is None or self._ctl_n != n or not self.incremental:
+            self._new_control(n)
+        all_marks = self.tree.examples()
+        if not self.subset:
+            self._ground(all_marks)
+        elif not self._marks:
+            self._ground(all_marks[: self.batch])
+        # Counterexample-guided rounds: search for any model first (no optimisation); once
+        # one fits every trace, optimise on the subset and check the optimum again.
+        rounds, optimising, batch = 0, self.noise > 0, self.batch
+        while True:
+            rounds += 1
+            sat, model, finished = self._solve(deadline, optimising and self.optimise)
+            stats = dict(rounds=rounds, solver_nodes=len(self._nodes),
+                         tree_nodes=self.tree.n_nodes, optimal=finished)
+            if not sat:
+                return CallStats(n, sat, time.perf_counter() - t0, **stats), None, 0
+            rm, violated = self._decode(model, n)
+            wrong = [] if self.noise else self.tree.misclassified(rm)
+            if not wrong and (optimising or not self.optimise or not finished):
+                if not self.noise:
+                    rm = simplify(rm, self.tree)
+                return CallStats(n, True, time.perf_counter() - t0, **stats), rm, violated
+            if wrong and not finished and not optimising:  # out of time before a fitting model
+                return CallStats(n, None, time.perf_counter() - t0, **stats), None, 0
+            if not wrong:
+                optimising = True
+                continue
+            self._ground(wrong[:batch])
+            batch *= 2
+
+    def learn(self, traces: TraceSet | None = None) -> InductionResult:
+        """LearnRM: the minimal RM for every trace added so far (plus ``traces``)."""
+        if traces is not None:
+            self.add(traces)
+        calls: list[CallStats] = []
+        while True:
+            stats, rm, violated = self._learn_at(self.n_states)
+            calls.append(stats)
+            if stats.sat is None:
+                return InductionResult(None, "timeout", calls, self.tree.n_nodes)
+            if stats.sat:
+                return InductionResult(rm, "ok", calls, self.tree.n_nodes, violated)
+            if self.n_states >= self.max_states:
+                return InductionResult(None, "max_states", calls, self.tree.n_nodes)
+            self.n_states += 1
+
+    # -- decoding --------------------------------------------------------------------------
+    def _decode(self, symbols: list, n: int) -> tuple[RewardMachine, int]:
+        edges, lits, violated = set(), {}, 0
+        for s in symbols:
+            a = [x.number for x in s.arguments]
+            if s.name == "edge":
+                edges.add((a[0], a[1]))
+            elif s.name in ("pos", "neg"):
+                p = self.propositions[a[2]]
+                lits.setdefault((a[0], a[1]), []).append(p if s.name == "pos" else f"!{p}")
+            elif s.name == "violated":
+                violated += a[1]
+        used = sorted({0} | {u for e in edges for u in e} - {n - 1})
+        names = {u: f"u{i}" for i, u in enumerate(used)}
+        names[n - 1] = "uA"
+        rm = RewardMachine(
+            propositions=self.propositions,
+            states=tuple(names[u] for u in used) + ("uA",),
+            u0="u0", uA="uA",
+            edges=tuple(Edge(names[u], names[v], tuple(lits[(u, v)])) for u, v in sorted(edges)),
+        )
+        return rm, violated
+
+
+def learn_rm(
+    traces: TraceSet,
+    *,
+    propositions: Sequence[str] | None = None,
+    start_states: int = 2,
+    **kwargs,
+) -> InductionResult:
+    """One-shot LearnRM over ``traces`` (keyword arguments as :class:`Inducer`)."""
+    props = tuple(propositions) if propositions is not None else traces.observed
+    inducer = Inducer(props, **kwargs)
+    inducer.n_states = max(2, start_states)
+    return inducer.learn(traces)

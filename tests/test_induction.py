@@ -1,0 +1,192 @@
+"""RM induction with clingo: traces, minimality, counterexamples, timeouts, noise, global."""
+
+import json
+from dataclasses import replace
+
+import pytest
+
+from deeprm.induction.__main__ import main as cli
+from deeprm.induction.collect import collect_isolated
+from deeprm.induction.global_rm import learn_global
+from deeprm.induction.inducer import Inducer, learn_rm
+from deeprm.induction.synthetic import rm_walk_traces
+from deeprm.induction.traces import TraceError, TraceSet
+from deeprm.induction.tree import build_tree
+from deeprm.rm import equivalent, task_rms
+from deeprm.tasks import local_propositions
+
+TB_GLOBAL, TB_LOCAL = task_rms("three-buttons", 3)
+RV_GLOBAL, RV_LOCAL = task_rms("rendezvous", 2)
+A3_GOAL = [[], ["bg"], ["a3br"], ["a3lr"], ["a3br"], ["br"]]
+
+
+def without_back_edge(rm):
+    """The paper's learnt A2 RM: the true one without u3 -A2notR-> u2."""
+    return replace(rm, edges=tuple(e for e in rm.edges if "a2lr" not in e.positives))
+
+
+# -- traces -----------------------------------------------------------------------------
+def test_add_goal_adds_every_strict_prefix():
+    ts = TraceSet()
+    assert ts.add_goal(A3_GOAL)
+    assert len(ts.goal) == 1 and len(ts.incomplete) == 6  # the empty trace and 5 prefixes
+    assert tuple(map(frozenset, A3_GOAL[:3])) in ts.incomplete
+    assert not ts.add_goal(A3_GOAL) and not ts.add_incomplete(A3_GOAL[:2])  # de-duplicated
+
+
+def test_jsonl_round_trip(tmp_path):
+    ts = rm_walk_traces(TB_LOCAL[2], 50, seed=0)
+    path = tmp_path / "t.jsonl"
+    ts.save(path)
+    first = json.loads(path.read_text().splitlines()[0])
+    assert set(first) == {"outcome", "labels"} and first["outcome"] == "goal"
+    back = TraceSet.load(path)
+    assert back.goal == ts.goal and back.incomplete == ts.incomplete
+
+
+@pytest.mark.parametrize("line, message", [
+    ('{"outcome": "goal", "labels": [["bg"]', "t.jsonl:2: not valid JSON"),
+    ('{"outcome": "win", "labels": []}', "t.jsonl:2: outcome must be 'goal' or 'incomplete'"),
+    ('{"outcome": "goal", "labels": ["bg"]}', "t.jsonl:2: labels must be a list of lists"),
+    ('{"outcome": "goal", "labels": [["bq"]]}', "t.jsonl:2: label 0 of the trace has unknown"),
+])
+def test_bad_trace_files(tmp_path, line, message):
+    path = tmp_path / "t.jsonl"
+    path.write_text('{"outcome": "incomplete", "labels": [[]]}\n' + line + "\n")
+    with pytest.raises(TraceError, match=message.replace("(", r"\(").replace("[", r"\[")):
+        TraceSet.load(path, propositions=["bg", "a3br", "a3lr", "br"])
+
+
+def test_prefix_tree_strips_empty_labels_and_shares_prefixes():
+    ts = TraceSet()
+    ts.add_goal(A3_GOAL)
+    ts.add_goal([["bg"], [], ["a3br"], ["br"]])
+    tree = build_tree(ts)
+    # stripped: bg a3br a3lr a3br br  and  bg a3br br  -> 6 nodes + the root share "bg a3br"
+    assert tree.n_nodes == 7 and len(tree.accept) == 2
+    assert all(label for label in tree.labels)
+
+
+# -- learning ---------------------------------------------------------------------------
+@pytest.mark.parametrize("truth", TB_LOCAL + RV_LOCAL, ids=["A1", "A2", "A3", "R1", "R2"])
+def test_learns_the_papers_local_rms_when_traces_suffice(truth):
+    ts = rm_walk_traces(truth, 400, seed=1)
+    res = learn_rm(ts, propositions=truth.propositions, timeout=60)
+    assert res.status == "ok"
+    targets = [truth] + ([without_back_edge(truth)] if "a2lr" in truth.propositions else [])
+    assert any(equivalent(res.rm, t, labels="events")[0] for t in targets), str(res.rm)
+    assert all(res.rm.accepts(t) for t in ts.goal)
+    assert not any(res.rm.accepts(t) for t in ts.incomplete)
+
+
+def test_minimality_one_state_fewer_is_unsatisfiable():
+    ts = rm_walk_traces(TB_LOCAL[1], 300, seed=2)
+    res = learn_rm(ts, timeout=60)
+    n = res.rm.n_states
+    fewer = learn_rm(ts, max_states=n - 1, timeout=60)
+    assert fewer.status == "max_states" and fewer.rm is None
+    assert [c.sat for c in fewer.calls] == [False] * (n - 2)
+
+
+@pytest.mark.parametrize("agent", [0, 1, 2])
+def test_env_traces_learnt_rm_agrees_with_the_papers_on_new_env_traces(three_buttons, agent):
+    """From random exploration in the isolated env. The env gates events by its progress,
+    so its traces pin the RM down only up to what the env can produce (the learnt RM may
+    be smaller than the paper's); on fresh env traces both must classify alike."""
+    train = collect_isolated(three_buttons, agent, 256, seed=0)
+    res = learn_rm(train, propositions=local_propositions("three-buttons", 3, agent),
+                   timeout=60)
+    assert res.status == "ok" and train.goal
+    test = collect_isolated(three_buttons, agent, 256, seed=1)
+    truth = TB_LOCAL[agent]
+    for _, trace in test:
+        assert res.rm.accepts(trace) == truth.accepts(trace)
+
+
+def test_counterexample_changes_the_learnt_rm():
+    inducer = Inducer(TB_LOCAL[2].propositions, timeout=60)
+    ts = TraceSet()
+    ts.add_goal(A3_GOAL)
+    first = inducer.learn(ts).rm
+    assert first.accepts([["br"]])  # nothing yet says br alone is not enough
+    ts.add_incomplete([["br"]])
+    second = inducer.learn(ts).rm
+    assert not second.accepts([["br"]]) and second.accepts(A3_GOAL)
+    assert not equivalent(first, second)[0]
+
+
+def test_same_traces_same_rm():
+    ts = rm_walk_traces(RV_LOCAL[0], 300, seed=3)
+    assert learn_rm(ts).rm == learn_rm(ts).rm
+
+
+def test_incremental_and_from_scratch_agree():
+    ts = rm_walk_traces(TB_LOCAL[1], 300, seed=4)
+    inc = Inducer(ts.observed)
+    scratch = Inducer(ts.observed, incremental=False, subset=False)
+    half = TraceSet()
+    for i, (outcome, trace) in enumerate(ts):
+        half.add(outcome, trace)
+        if i % 100 == 99:
+            a, b = inc.learn(half), scratch.learn(half)
+            assert a.rm.n_states == b.rm.n_states
+            assert all(a.rm.accepts(t) for t in half.goal)
+
+
+def test_timeout_is_reported_not_a_wrong_rm():
+    ts = rm_walk_traces(TB_GLOBAL, 1500, seed=5, length=(5, 60))
+    res = learn_rm(ts, timeout=0.2)
+    assert res.status == "timeout" and res.rm is None
+    assert res.message.startswith("no RM found within")
+
+
+def test_contradicting_examples_need_noise_mode():
+    ts = TraceSet()
+    ts.add_goal([["bg"], ["br"]])
+    ts.add_incomplete([["bg"], [], ["br"]])  # the same trace once empty labels are stripped
+    with pytest.raises(TraceError, match="contradicting examples"):
+        learn_rm(ts)
+    res = learn_rm(ts, noise=1)
+    assert res.status == "ok" and res.violated == 1
+
+
+def test_noise_mode_tolerates_flipped_labels():
+    truth = TB_LOCAL[2]
+    clean = rm_walk_traces(truth, 300, seed=6)
+    noisy = TraceSet(clean.propositions, set(clean.goal), set(clean.incomplete))
+    flipped = sorted((t for t in clean.incomplete if len(t) > 4), key=str)[:2]
+    for t in flipped:  # two incomplete traces mislabelled as goal traces
+        noisy.incomplete.discard(t)
+        noisy.goal.add(t)
+    tolerant = learn_rm(noisy, noise=2, timeout=60)
+    assert tolerant.status == "ok" and 1 <= tolerant.violated <= 2
+    assert equivalent(tolerant.rm, truth, labels="events")[0]
+    try:  # without noise the flipped traces either contradict others or cost states
+        strict = learn_rm(noisy, timeout=60)
+        assert strict.rm is None or strict.rm.n_states > truth.n_states
+    except TraceError as e:
+        assert "contradicting examples" in str(e)
+
+
+def test_global_rm_then_projection():
+    team = rm_walk_traces(RV_GLOBAL, 1500, seed=7, length=(5, 50))
+    local_props = [local_propositions("rendezvous", 2, i) for i in range(2)]
+    global_rm, projected, res = learn_global(team, local_props, timeout=120)
+    assert res.status == "ok" and global_rm.n_states == 8
+    for rm, truth in zip(projected, RV_LOCAL, strict=True):
+        assert equivalent(rm, truth, labels="events")[0]
+
+
+# -- command line -----------------------------------------------------------------------
+def test_cli(tmp_path, capsys):
+    path = tmp_path / "a3.jsonl"
+    rm_walk_traces(TB_LOCAL[2], 200, seed=8).save(path)
+    assert cli([str(path), "--json"]) == 0
+    out, err = capsys.readouterr()
+    learnt = json.loads(out)
+    assert learnt["initial"] == "u0" and learnt["final"] == "uA" and len(learnt["states"]) == 4
+    assert "4 states: sat" in err and "3 states: unsat" in err
+    assert cli([str(path), "--max-states", "3"]) == 1
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text("not json\n")
+    assert cli([str(bad)]) == 2 and "bad.jsonl:1: not valid JSON" in capsys.readouterr().err
