@@ -1,6 +1,7 @@
 """RM induction benchmark: our clingo inducer against the ground truth and a peer tool.
 
-    python benchmarks/induction.py [--quick] [--timeout 120] [--cases NAME ...] [--no-peer]
+    python benchmarks/induction.py [--quick] [--timeout 120] [--peer-timeout S]
+                                   [--cases NAME ...] [--no-peer] [--no-optimise]
 
 Cases (``--cases`` takes names or shell patterns, e.g. ``'rand-*'``):
 
@@ -19,7 +20,8 @@ Cases (``--cases`` takes names or shell patterns, e.g. ``'rand-*'``):
   events in any order, so the truth's structure is needed to fit them.
 
 Per case: distinct traces (goal / all), prefix-tree nodes, states (truth / learnt), solver
-calls, seconds per call (``n:s`` per state count tried) and in total, whether the learnt RM
+calls, seconds per call (``n:s`` per state count tried; ``(t)`` timed out, ``*`` stopped
+with a model whose edge count is not proven minimal) and in total, whether the learnt RM
 is equivalent to the truth on single-event labels (finite data need not force that: a
 minimal RM consistent with every trace may differ on traces never seen), and the peer
 dfa-identify on the same examples (goal traces accepted, incomplete rejected, one symbol
@@ -37,6 +39,7 @@ from __future__ import annotations
 import argparse
 import fnmatch
 import json
+import math
 import os
 import subprocess
 import sys
@@ -85,7 +88,7 @@ def cases(quick: bool) -> list[Case]:
             out.append(Case(f"{prefix}-a{i + 1}", rm, iso,
                             lambda m=m, i=i: collect_isolated(m, i, iso, seed=0)))
             walk_cases.append(Case(f"{prefix}-a{i + 1}-walk", rm, 500,
-                                   lambda rm=rm: rm_walk_traces(rm, 500, seed=0)))
+                                   lambda rm=rm, i=i: rm_walk_traces(rm, 500, seed=i)))
         out.append(Case(f"{prefix}-global", glob, team,
                         lambda m=m: collect_team(m, team, seed=0)))
         walk_cases.append(Case(f"{prefix}-global-walk", glob, walks, lambda rm=glob: (
@@ -106,12 +109,12 @@ def log(msg: str) -> None:
 
 
 # -- ours --------------------------------------------------------------------------------------
-def learn(traces: TraceSet, propositions: tuple[str, ...], budget: float
+def learn(traces: TraceSet, propositions: tuple[str, ...], budget: float, optimise: bool
           ) -> tuple[RewardMachine | None, str, list, int]:
     """LearnRM with ``budget`` seconds for the whole case: ``(rm, status, calls, tree
     nodes)``. One state count per ``Inducer.learn`` call (``max_states`` raised by one each
-    time), so every call gets the time left and the solver is kept between state counts."""
-    inducer = Inducer(propositions, max_states=2, timeout=budget)
+    time), so every call gets the time left; the inducer keeps the examples between them."""
+    inducer = Inducer(propositions, max_states=2, timeout=budget, optimise=optimise)
     inducer.add(traces)
     calls: list = []
     while True:
@@ -135,8 +138,8 @@ def _mark(call: object) -> str:
     return "" if getattr(call, "optimal", True) else "*"
 
 
-def run_ours(case: Case, traces: TraceSet, budget: float) -> dict:
-    learnt, status, calls, tree = learn(traces, case.truth.propositions, budget)
+def run_ours(case: Case, traces: TraceSet, budget: float, optimise: bool) -> dict:
+    learnt, status, calls, tree = learn(traces, case.truth.propositions, budget, optimise)
     seconds = sum(c.seconds for c in calls)
     if learnt is None:
         states, equiv = f"{case.truth.n_states} / ?", f"- ({status})"
@@ -207,7 +210,10 @@ def _speedup(ours: float | None, peer: float | None, peer_timeout: float | None)
         return "-"
     if peer is not None:
         return "-" if max(ours, peer) < TINY else f"{peer / max(ours, 1e-3):.1f}x"
-    return "-" if peer_timeout is None else f">{peer_timeout / max(ours, 1e-3):.0f}x"
+    if peer_timeout is None or peer_timeout <= ours:
+        return "-"  # no bound: the peer was stopped before ours finished
+    bound = peer_timeout / max(ours, 1e-3)
+    return f">{math.floor(bound)}x" if bound >= 10 else f">{math.floor(bound * 10) / 10:g}x"
 
 
 # -- table -------------------------------------------------------------------------------------
@@ -225,6 +231,9 @@ def main(argv: list[str] | None = None) -> None:
                     "(default: --timeout)")
     ap.add_argument("--cases", nargs="+", metavar="NAME", help="case names or patterns")
     ap.add_argument("--no-peer", action="store_true", help="skip dfa-identify")
+    ap.add_argument("--no-optimise", dest="optimise", action="store_false",
+                    help="take the first RM with the fewest states, without minimising its "
+                         "edges (the last call then stops at its first model)")
     args = ap.parse_args(argv)
     peer_timeout = args.timeout if args.peer_timeout is None else args.peer_timeout
     torch.set_num_threads(1)
@@ -241,7 +250,7 @@ def main(argv: list[str] | None = None) -> None:
         traces = case.make()
         log(f"[{case.name}] {case.episodes} episodes or walks -> {len(traces.goal)} goal / "
             f"{len(traces)} traces in {time.perf_counter() - t0:.1f} s")
-        ours = run_ours(case, traces, args.timeout)
+        ours = run_ours(case, traces, args.timeout, args.optimise)
         peer, speedup = "unavailable", "-"
         if python is not None:
             peer, peer_s = run_peer(python, traces, peer_timeout)

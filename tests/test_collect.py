@@ -218,3 +218,9 @@ def test_rm_walk_goal_bias_steers_to_the_goal():
     assert len(high.goal) > len(low.goal) + 30
     with pytest.raises(ValueError, match="length"):
         rm_walk_traces(rm, 3, length=(0, 4))
+
+
+def test_collection_restores_the_thread_count(three_buttons):
+    torch.set_num_threads(2)
+    collect_team(three_buttons, 2, seed=0)
+    assert torch.get_num_threads() == 2

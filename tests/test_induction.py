@@ -10,7 +10,7 @@ from deeprm.induction.collect import collect_isolated
 from deeprm.induction.global_rm import learn_global
 from deeprm.induction.inducer import Inducer, learn_rm
 from deeprm.induction.synthetic import rm_walk_traces
-from deeprm.induction.traces import TraceError, TraceSet
+from deeprm.induction.traces import TraceError, TraceSet, strip_empty
 from deeprm.induction.tree import build_tree
 from deeprm.rm import equivalent, task_rms
 from deeprm.tasks import local_propositions
@@ -99,7 +99,9 @@ def test_env_traces_learnt_rm_agrees_with_the_papers_on_new_env_traces(three_but
     assert res.status == "ok" and train.goal
     test = collect_isolated(three_buttons, agent, 256, seed=1)
     truth = TB_LOCAL[agent]
-    for _, trace in test:
+    fresh = {strip_empty(t) for t in test.goal | test.incomplete}  # empty labels never move
+    assert test.goal and len(fresh) >= 4
+    for trace in fresh:
         assert res.rm.accepts(trace) == truth.accepts(trace)
 
 

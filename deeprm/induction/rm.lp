@@ -38,6 +38,12 @@ st(0,0).
 haspos(U,V) :- pos(U,V,_).
 :- edge(U,V), not haspos(U,V).
 
+% Negative literals only where needed for determinism: !P on an edge out of U only if P is
+% a positive literal of another edge out of U. (Any other !P cannot make two edges
+% exclusive; allowing it would only multiply equivalent choices for the solver to refute.)
+otherpos(U,V,P) :- edge(U,V), pos(U,W,P), W != V.
+:- neg(U,V,P), not otherpos(U,V,P).
+
 % Determinism: two edges leaving one state contradict each other on some proposition, so
 % no label, seen or unseen, satisfies both.
 excl(U,V,W) :- edge(U,V), edge(U,W), V < W, pos(U,V,P), neg(U,W,P).
