@@ -45,36 +45,33 @@ def scripted_episode(m, global_rm, local_rms) -> None:
           f"({'final' if u == global_rm.uA else 'not final'})\n")
 
 
-def random_team_episode(m, global_rm, seed: int, steps: int) -> None:
-    env = TeamGridEnv(m, 1, seed=seed)
+def random_episode(env, rm, seed: int, steps: int, sequential: bool):
+    """A random-action episode of ``env``; its events, each with the RM state it leads to."""
+    env.set_seed(seed)
     torch.manual_seed(seed)
     roll = env.rollout(steps)
-    u, trace = global_rm.u0, []
+    u, events = rm.u0, []
     for t, bits in enumerate(roll["next", "label"][0].tolist(), start=1):
         if bits:
             label = bits_to_label(bits, env.propositions)
-            u, _ = global_rm.step(u, label, sequential=True)
-            trace.append(f"t={t} {_fmt(label)} -> {u}")
-    print(f"random team episode ({roll.shape[-1]} steps, slip 0.02, seed {seed}): "
-          f"{len(trace)} events")
-    print("  " + ("\n  ".join(trace) if trace else "(no event: random walks rarely press yellow)"))
-    print()
+            u, _ = rm.step(u, label, sequential=sequential)
+            events.append(f"t={t} {_fmt(label)} -> {u}")
+    return roll, "  " + ("\n  ".join(events) if events else "(no event)")
+
+
+def random_team_episode(m, global_rm, seed: int, steps: int) -> None:
+    roll, events = random_episode(TeamGridEnv(m, 1), global_rm, seed, steps, sequential=True)
+    print(f"random team episode ({roll.shape[-1]} steps, slip 0.02, seed {seed}; random walks "
+          f"rarely get far):\n{events}\n")
 
 
 def isolated_episode(m, local_rm, seed: int, steps: int) -> None:
-    env = IsolatedGridEnv(m, 1, 1, seed=seed)
-    torch.manual_seed(seed)
-    roll = env.rollout(steps)
-    u, trace = local_rm.u0, []
-    for t, bits in enumerate(roll["next", "label"][0].tolist(), start=1):
-        if bits:
-            label = bits_to_label(bits, env.propositions)
-            u, _ = local_rm.step(u, label)
-            trace.append(f"t={t} {_fmt(label)} -> {u}")
+    env = IsolatedGridEnv(m, 1, 1)
+    roll, events = random_episode(env, local_rm, seed, steps, sequential=False)
     done = bool(roll["next", "subtask_done"][0, -1])
     print(f"A2 alone, teammates simulated ({roll.shape[-1]} steps, seed {seed}, "
           f"sub-task {'done' if done else 'not done'}); propositions {env.propositions}:")
-    print("  " + ("\n  ".join(trace) if trace else "(no event)"))
+    print(events)
 
 
 def main(argv: list[str] | None = None) -> None:
