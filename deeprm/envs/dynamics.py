@@ -24,6 +24,7 @@ from typing import NamedTuple, Protocol
 
 import torch
 
+from deeprm.envs.grid import DEFAULT_SLIP
 from deeprm.envs.layout import GridMap
 
 DEFAULT_SYNC_PROB = 0.3  # simulated teammates' events fire w.p. 0.3 per step (spec)
@@ -65,7 +66,7 @@ def make_dynamics(
     m: GridMap,
     agent: int | None = None,
     *,
-    slip: float = 0.02,
+    slip: float = DEFAULT_SLIP,
     sync_prob: float = DEFAULT_SYNC_PROB,
     device: torch.device | str = "cpu",
 ) -> Dynamics:

@@ -78,11 +78,6 @@ def slip_actions(actions: torch.Tensor, u_slip: torch.Tensor, slip: float) -> to
     return torch.where((u_slip < 1.0 - slip) | (actions == NONE), actions, turned)
 
 
-def move(grid: GridTensors, cells: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-    """Next cells of agents at ``cells`` taking executed ``actions`` (walls, borders)."""
-    return grid.move[cells, actions]
-
-
 def apply_doors(
     cells: torch.Tensor,
     candidate: torch.Tensor,

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import torch
 
-from deeprm.envs.grid import ACTION_NAMES
+from deeprm.envs.grid import ACTION_NAMES, DEFAULT_SLIP
 from deeprm.envs.isolated_env import IsolatedGridEnv
 from deeprm.envs.layout import GridMap
 from deeprm.envs.team_env import TeamGridEnv
@@ -65,7 +65,7 @@ def play(
     actions: list[list[int]],
     *,
     isolated: int | None = None,
-    slip: float = 0.02,
+    slip: float = DEFAULT_SLIP,
     seed: int = 0,
 ) -> list[PlayStep]:
     """Run ``actions`` from the start; ``isolated`` is a 0-indexed agent or None (team)."""

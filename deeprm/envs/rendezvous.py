@@ -16,7 +16,7 @@ from __future__ import annotations
 import torch
 
 from deeprm.envs.dynamics import StepOut, label_bits
-from deeprm.envs.grid import GridTensors, slip_actions
+from deeprm.envs.grid import DEFAULT_SLIP, GridTensors, slip_actions
 from deeprm.envs.layout import GridMap
 from deeprm.tasks import local_propositions, team_propositions
 
@@ -38,7 +38,7 @@ class _Base:
 class Team(_Base):
     """All N agents in one grid; label over ``team_propositions('rendezvous', N)``."""
 
-    def __init__(self, m: GridMap, slip: float = 0.02, device: torch.device | str = "cpu"):
+    def __init__(self, m: GridMap, slip: float = DEFAULT_SLIP, device: torch.device | str = "cpu"):
         super().__init__(m, slip, device)
         n = m.n_agents
         self.n_movers = n
@@ -100,7 +100,7 @@ class Isolated(_Base):
         self,
         m: GridMap,
         agent: int,
-        slip: float = 0.02,
+        slip: float = DEFAULT_SLIP,
         sync_prob: float = 0.3,
         device: torch.device | str = "cpu",
     ):

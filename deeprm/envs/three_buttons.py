@@ -16,7 +16,7 @@ from __future__ import annotations
 import torch
 
 from deeprm.envs.dynamics import StepOut, label_bits
-from deeprm.envs.grid import GridTensors, apply_doors, slip_actions
+from deeprm.envs.grid import DEFAULT_SLIP, GridTensors, apply_doors, slip_actions
 from deeprm.envs.layout import DOOR_BLOCKS, GridMap
 from deeprm.tasks import THREE_BUTTONS_LOCAL, THREE_BUTTONS_PROPS
 
@@ -56,7 +56,7 @@ class Team(_Base):
     flag_names = _TEAM_FLAGS
     n_movers = 3
 
-    def __init__(self, m: GridMap, slip: float = 0.02, device: torch.device | str = "cpu"):
+    def __init__(self, m: GridMap, slip: float = DEFAULT_SLIP, device: torch.device | str = "cpu"):
         super().__init__(m, slip, device)
         self._movers = torch.arange(3, device=self.device)
         self._starts = torch.tensor([self.grid.cell(s) for s in m.starts], device=self.device)
@@ -105,7 +105,7 @@ class Isolated(_Base):
         self,
         m: GridMap,
         agent: int,
-        slip: float = 0.02,
+        slip: float = DEFAULT_SLIP,
         sync_prob: float = 0.3,
         device: torch.device | str = "cpu",
     ):
