@@ -225,14 +225,18 @@ class Inducer:
         # Counterexample-guided rounds: search for any model first (no optimisation); once
         # one fits every trace, optimise on the subset and check the optimum again.
         rounds, optimising, batch = 0, self.noise > 0, self.batch
+        fitting: RewardMachine | None = None  # the first model that fits every trace
         while True:
             rounds += 1
             sat, model, finished = self._solve(deadline, optimising and self.optimise)
             stats = dict(rounds=rounds, solver_nodes=len(self._nodes),
                          tree_nodes=self.tree.n_nodes, optimal=finished)
+            if sat is None and fitting is not None:  # out of time while optimising
+                sat, model, finished = True, None, False
+                stats["optimal"] = False
             if not sat:
                 return CallStats(n, sat, time.perf_counter() - t0, **stats), None, 0
-            rm, violated = self._decode(model, n)
+            rm, violated = self._decode(model, n) if model is not None else (fitting, 0)
             wrong = [] if self.noise else self.tree.misclassified(rm)
             if not wrong and (optimising or not self.optimise or not finished):
                 if not self.noise:
@@ -241,7 +245,7 @@ class Inducer:
             if wrong and not finished and not optimising:  # out of time before a fitting model
                 return CallStats(n, None, time.perf_counter() - t0, **stats), None, 0
             if not wrong:
-                optimising = True
+                fitting, optimising = rm, True
                 continue
             self._ground(wrong[:batch])
             batch *= 2
