@@ -154,8 +154,9 @@ class Inducer:
 
     # -- the solver ------------------------------------------------------------------------
     def _new_control(self, n: int) -> None:
+        self._maxpos = max((len(lab) for lab in self.tree.labels), default=1)
         args = [f"--configuration={self.configuration}", "--seed=0", "-c", f"n={n}",
-                "-c", f"noise={self.noise}"]
+                "-c", f"noise={self.noise}", "-c", f"maxpos={self._maxpos}"]
         ctl = clingo.Control(args, logger=lambda code, msg: None)
         ctl.add("base", [], ENCODING)
         ctl.add("base", [], " ".join(f"prop({i})." for i in range(len(self.propositions))))
@@ -215,7 +216,9 @@ class Inducer:
     def _learn_at(self, n: int) -> tuple[CallStats, RewardMachine | None, int]:
         t0 = time.perf_counter()
         deadline = None if self.timeout is None else t0 + self.timeout
-        if self._ctl is None or self._ctl_n != n or not self.incremental:
+        biggest = max((len(lab) for lab in self.tree.labels), default=1)
+        if (self._ctl is None or self._ctl_n != n or not self.incremental
+                or biggest > self._maxpos):  # a larger label relaxes the encoding: restart
             self._new_control(n)
         all_marks = self.tree.examples()
         if not self.subset:

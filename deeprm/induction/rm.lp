@@ -19,10 +19,12 @@
 %   accept(N,W,k).      W goal traces end at node N
 %   reject(N,W,k).      W incomplete traces end at node N
 % Constants: n (number of states, >= 2); noise (how many example traces may be violated;
-% 0 = none; the noise-tolerant mode grounds all examples as one batch).
+% 0 = none; the noise-tolerant mode grounds all examples as one batch); maxpos (the size
+% of the largest example label).
 
 #const n = 2.
 #const noise = 0.
+#const maxpos = 63.  % the most propositions in any example label
 
 #program base.
 state(0..n-1).
@@ -37,6 +39,9 @@ st(0,0).
 :- pos(U,V,P), neg(U,V,P).
 haspos(U,V) :- pos(U,V,_).
 :- edge(U,V), not haspos(U,V).
+% An edge with more positive literals than any example label has never fires on the
+% examples: dropping it keeps every example's traversal, so such edges are excluded.
+:- edge(U,V), #count { P : pos(U,V,P) } > maxpos.
 
 % Negative literals only where needed for determinism: !P on an edge out of U only if P is
 % a positive literal of another edge out of U. (Any other !P cannot make two edges
