@@ -85,6 +85,7 @@ class Inducer:
         subset: bool = True,
         optimise: bool = True,
         opt_conflicts: int = 20_000,
+        slice_conflicts: int = 20_000,
         batch: int = 16,
         configuration: str = "handy",
     ) -> None:
@@ -103,13 +104,12 @@ class Inducer:
         self.incremental = incremental and noise == 0
         self.subset = subset and noise == 0
         self.optimise, self.batch, self.configuration = optimise, batch, configuration
-        self.opt_conflicts = opt_conflicts
+        self.opt_conflicts, self.slice_conflicts = opt_conflicts, slice_conflicts
         self.n_states = 2
         self.tree = PrefixTree()
         self._goal: set = set()
         self._incomplete: set = set()
-        self._ctl: clingo.Control | None = None
-        self._ctl_n = 0
+        self._sub: _Solver | None = None
 
     # -- examples ------------------------------------------------------------------------
     def add(self, traces: TraceSet) -> int:
@@ -152,105 +152,61 @@ class Inducer:
             stack.extend(self.tree.children[c].values())
         return False
 
-    # -- the solver ------------------------------------------------------------------------
-    def _new_control(self, n: int) -> None:
-        self._maxpos = max((len(lab) for lab in self.tree.labels), default=1)
-        args = [f"--configuration={self.configuration}", "--seed=0", "-c", f"n={n}",
-                "-c", f"noise={self.noise}", "-c", f"maxpos={self._maxpos}"]
-        ctl = clingo.Control(args, logger=lambda code, msg: None)
-        ctl.add("base", [], ENCODING)
-        ctl.add("base", [], " ".join(f"prop({i})." for i in range(len(self.propositions))))
-        ctl.ground([("base", [])])
-        self._ctl, self._ctl_n, self._step = ctl, n, 0
-        self._nodes: set[int] = {0}  # tree nodes grounded in this solver
-        self._labels: set[int] = set()
-        self._marks: set[int] = set()  # example nodes grounded
-
-    def _ground(self, examples: list[int]) -> None:
-        """Ground the paths to ``examples`` and their marks as the next batch."""
-        t, k = self.tree, self._step + 1
-        facts = []
-        for ex in examples:
-            for c in t.path(ex):
-                if c in self._nodes:
-                    continue
-                self._nodes.add(c)
-                lid = t.via[c]
-                if lid not in self._labels:
-                    self._labels.add(lid)
-                    facts.append(f"label({lid},{k}).")
-                    facts += [f"lab({lid},{self._prop[p]})." for p in sorted(t.labels[lid])]
-                facts.append(f"node({c},{k}). child({t.parent[c]},{c},{lid},{k}).")
-            if ex not in self._marks:
-                self._marks.add(ex)
-                for kind in ("accept", "reject"):
-                    if ex in getattr(t, kind):
-                        facts.append(f"{kind}({ex},{t.weight[ex, kind]},{k}).")
-        if not facts:
-            return
-        self._step = k
-        self._ctl.add(f"data{k}", [], "\n".join(facts))
-        self._ctl.ground([(f"data{k}", []), ("examples", [clingo.Number(k)])])
-
-    def _solve(self, deadline: float | None, optimise: bool
-               ) -> tuple[bool | None, list | None, bool]:
-        """(sat or None on timeout, best model's symbols, finished)."""
-        conf = self._ctl.configuration.solve
-        conf.opt_mode = "opt" if optimise else "ignore"
-        # a conflict budget (not a time budget) keeps the optimisation deterministic
-        conf.solve_limit = str(self.opt_conflicts) if optimise else "umax"
-        models: list = []
-        with self._ctl.solve(on_model=lambda m: models.append(m.symbols(shown=True)),
-                             async_=True) as handle:
-            wait = -1.0 if deadline is None else max(deadline - time.perf_counter(), 0.0)
-            finished = handle.wait(wait)
-            if not finished:
-                handle.cancel()
-            result = handle.get()
-        if finished and models:
-            return True, models[-1], not result.unknown
-        if finished:
-            return (False if result.unsatisfiable else None), None, True
-        return (True, models[-1], False) if models else (None, None, False)
-
+    # -- solving -------------------------------------------------------------------------
     def _learn_at(self, n: int) -> tuple[CallStats, RewardMachine | None, int]:
         t0 = time.perf_counter()
         deadline = None if self.timeout is None else t0 + self.timeout
         biggest = max((len(lab) for lab in self.tree.labels), default=1)
-        if (self._ctl is None or self._ctl_n != n or not self.incremental
-                or biggest > self._maxpos):  # a larger label relaxes the encoding: restart
-            self._new_control(n)
+        sub = self._sub
+        if sub is None or sub.n != n or not self.incremental or biggest > sub.maxpos:
+            sub = self._sub = _Solver(self, n)  # a larger label relaxes the encoding
         all_marks = self.tree.examples()
         if not self.subset:
-            self._ground(all_marks)
-        elif not self._marks:
-            self._ground(all_marks[: self.batch])
-        # Counterexample-guided rounds: search for any model first (no optimisation); once
-        # one fits every trace, optimise on the subset and check the optimum again.
-        rounds, optimising, batch = 0, self.noise > 0, self.batch
+            sub.ground(all_marks)
+        elif not sub.marks:
+            sub.ground(all_marks[: self.batch])
+        # Counterexample-guided rounds on the subset solver, searching for any model first
+        # (no optimisation). Near the hardness threshold the subset can stay satisfiable for
+        # many rounds, so the subset solver runs in slices of `slice` conflicts, alternating
+        # with a solver on all examples (started when first needed); the slices double. A
+        # conflict budget (not a time budget) keeps the outcome deterministic. Once a model
+        # fits every trace, optimise on the subset and check the optimum again.
+        rounds, optimising, batch, full = 0, self.noise > 0, self.batch, None
+        slice_ = self.slice_conflicts if self.subset else None
         fitting: RewardMachine | None = None  # the first model that fits every trace
         while True:
             rounds += 1
-            sat, model, finished = self._solve(deadline, optimising and self.optimise)
-            stats = dict(rounds=rounds, solver_nodes=len(self._nodes),
+            limit = self.opt_conflicts if optimising and self.optimise else slice_
+            sat, model, finished = sub.solve(deadline, optimising and self.optimise, limit)
+            if sat is None and not optimising and slice_ is not None and not sub.timed_out:
+                # the subset solver used up its slice: let the full solver have one
+                full = full or _Solver(self, n, maxpos=sub.maxpos)
+                full.ground(all_marks)
+                fsat, fmodel, _ = full.solve(deadline, False, slice_)
+                slice_ *= 2
+                if fsat is False:
+                    sat, finished = False, True
+                elif fsat:
+                    sat, model, finished = True, fmodel, True
+                elif not full.timed_out:
+                    continue
+            stats = dict(rounds=rounds, solver_nodes=len(sub.nodes),
                          tree_nodes=self.tree.n_nodes, optimal=finished)
             if sat is None and fitting is not None:  # out of time while optimising
-                sat, model, finished = True, None, False
+                sat, model = True, None
                 stats["optimal"] = False
             if not sat:
                 return CallStats(n, sat, time.perf_counter() - t0, **stats), None, 0
             rm, violated = self._decode(model, n) if model is not None else (fitting, 0)
             wrong = [] if self.noise else self.tree.misclassified(rm)
-            if not wrong and (optimising or not self.optimise or not finished):
+            if not wrong and (optimising or not self.optimise):
                 if not self.noise:
                     rm = simplify(rm, self.tree)
                 return CallStats(n, True, time.perf_counter() - t0, **stats), rm, violated
-            if wrong and not finished and not optimising:  # out of time before a fitting model
-                return CallStats(n, None, time.perf_counter() - t0, **stats), None, 0
             if not wrong:
                 fitting, optimising = rm, True
                 continue
-            self._ground(wrong[:batch])
+            sub.ground(wrong[:batch])
             batch *= 2
 
     def learn(self, traces: TraceSet | None = None) -> InductionResult:
@@ -291,6 +247,74 @@ class Inducer:
             edges=tuple(Edge(names[u], names[v], tuple(lits[(u, v)])) for u, v in sorted(edges)),
         )
         return rm, violated
+
+
+class _Solver:
+    """One clingo ``Control`` at ``n`` states, grounded on a growing set of examples."""
+
+    def __init__(self, inducer: Inducer, n: int, maxpos: int | None = None) -> None:
+        self.inducer, self.n = inducer, n
+        tree = inducer.tree
+        self.maxpos = maxpos or max((len(lab) for lab in tree.labels), default=1)
+        args = [f"--configuration={inducer.configuration}", "--seed=0", "-c", f"n={n}",
+                "-c", f"noise={inducer.noise}", "-c", f"maxpos={self.maxpos}"]
+        self.ctl = clingo.Control(args, logger=lambda code, msg: None)
+        self.ctl.add("base", [], ENCODING)
+        self.ctl.add("base", [], " ".join(f"prop({i})." for i in range(len(inducer.propositions))))
+        self.ctl.ground([("base", [])])
+        self.step = 0
+        self.nodes: set[int] = {0}  # tree nodes grounded in this solver
+        self.labels: set[int] = set()
+        self.marks: set[int] = set()  # example nodes grounded
+        self.timed_out = False
+
+    def ground(self, examples: list[int]) -> None:
+        """Ground the paths to ``examples`` and their marks as the next batch."""
+        t, k, prop = self.inducer.tree, self.step + 1, self.inducer._prop
+        facts = []
+        for ex in examples:
+            for c in t.path(ex):
+                if c in self.nodes:
+                    continue
+                self.nodes.add(c)
+                lid = t.via[c]
+                if lid not in self.labels:
+                    self.labels.add(lid)
+                    facts.append(f"label({lid},{k}).")
+                    facts += [f"lab({lid},{prop[p]})." for p in sorted(t.labels[lid])]
+                facts.append(f"node({c},{k}). child({t.parent[c]},{c},{lid},{k}).")
+            if ex not in self.marks:
+                self.marks.add(ex)
+                for kind in ("accept", "reject"):
+                    if ex in getattr(t, kind):
+                        facts.append(f"{kind}({ex},{t.weight[ex, kind]},{k}).")
+        if not facts:
+            return
+        self.step = k
+        self.ctl.add(f"data{k}", [], "\n".join(facts))
+        self.ctl.ground([(f"data{k}", []), ("examples", [clingo.Number(k)])])
+
+    def solve(self, deadline: float | None, optimise: bool, conflicts: int | None
+              ) -> tuple[bool | None, list | None, bool]:
+        """(sat, or None if the deadline or the conflict budget came first; the last model's
+        symbols; whether the search finished, i.e. an optimum or UNSAT was proven)."""
+        conf = self.ctl.configuration.solve
+        conf.opt_mode = "opt" if optimise else "ignore"
+        conf.solve_limit = "umax" if conflicts is None else str(conflicts)
+        models: list = []
+        with self.ctl.solve(on_model=lambda m: models.append(m.symbols(shown=True)),
+                            async_=True) as handle:
+            wait = -1.0 if deadline is None else max(deadline - time.perf_counter(), 0.0)
+            done = handle.wait(wait)
+            if not done:
+                handle.cancel()
+            result = handle.get()
+        self.timed_out = not done
+        if models:
+            return True, models[-1], done and not result.unknown
+        if done and result.unsatisfiable:
+            return False, None, True
+        return None, None, False
 
 
 def learn_rm(
