@@ -95,12 +95,6 @@ class TraceSet:
             return self.add_incomplete(labels)
         raise TraceError(f"outcome must be 'goal' or 'incomplete', got {outcome!r}")
 
-    def update(self, other: TraceSet) -> None:
-        for t in sorted(other.goal, key=_order):
-            self.add_goal(t)
-        for t in sorted(other.incomplete, key=_order):
-            self.add_incomplete(t)
-
     @property
     def observed(self) -> tuple[str, ...]:
         """Every proposition seen in a trace, sorted (or the fixed set if given)."""
@@ -118,17 +112,6 @@ class TraceSet:
             yield "goal", t
         for t in sorted(self.incomplete, key=_order):
             yield "incomplete", t
-
-    def conflicts(self) -> list[Trace]:
-        """Traces no RM can satisfy: both goal and incomplete once empty labels are stripped,
-        or an incomplete trace extending a goal trace (uA is absorbing)."""
-        goals = {strip_empty(t) for t in self.goal}
-        out = []
-        for t in sorted(self.incomplete, key=_order):
-            s = strip_empty(t)
-            if any(s[:k] in goals for k in range(len(s) + 1)):
-                out.append(t)
-        return out
 
     # -- files ------------------------------------------------------------------------------
     def dumps(self, only: Sequence[str] = OUTCOMES) -> str:

@@ -9,8 +9,8 @@ RM-state variable, not one per trace and time step:
 * node kinds: ``accept`` (a goal trace ends here: the node is in uA), ``reject`` (an
   incomplete trace ends here: never in uA; since uA is absorbing, so are its ancestors);
 * the subtree below an accepting node is pruned: an RM in uA stays there, so its
-  descendants carry no information (an incomplete trace down there is a contradiction and
-  is reported by :meth:`TraceSet.conflicts`).
+  descendants carry no information (an incomplete trace down there is a contradiction,
+  which :class:`deeprm.induction.inducer.Inducer` reports).
 
 Labels are interned: ``labels[k]`` is the k-th distinct non-empty label in the tree.
 """
@@ -93,14 +93,10 @@ class PrefixTree:
                                                            if st[n] == rm.uA]
         return sorted(bad, key=lambda n: (self.depth[n], n))
 
-    def edges(self) -> list[tuple[int, int, int]]:
-        """``(parent, child, label id)`` for every tree edge, in node order."""
-        return [(self.parent[c], c, self.via[c]) for c in range(1, self.n_nodes)]
 
-
-def build_tree(traces: TraceSet, prune: bool = True) -> PrefixTree:
-    """The prefix tree of ``traces``, pruned below accepting nodes unless ``prune=False``
-    (the noise-tolerant mode keeps contradicting examples so it can choose which to drop)."""
+def build_tree(traces: TraceSet) -> PrefixTree:
+    """The pruned prefix tree of ``traces`` in one go (the inducer grows its own tree
+    trace by trace, to ground only what is new)."""
     tree = PrefixTree()
     goals = sorted({strip_empty(t) for t in traces.goal}, key=_order)
     for t in goals:
@@ -109,8 +105,8 @@ def build_tree(traces: TraceSet, prune: bool = True) -> PrefixTree:
         tree.weight[node, "accept"] = tree.weight.get((node, "accept"), 0) + 1
     accepted = set(goals)
     for t in sorted({strip_empty(t) for t in traces.incomplete}, key=_order):
-        if prune and any(t[:k] in accepted for k in range(len(t) + 1)):
-            continue  # below (or at) a goal node: a contradiction, see TraceSet.conflicts
+        if any(t[:k] in accepted for k in range(len(t) + 1)):
+            continue  # below (or at) a goal node: a contradiction
         node = tree.insert(t)
         tree.reject.add(node)
         tree.weight[node, "reject"] = tree.weight.get((node, "reject"), 0) + 1
