@@ -4,7 +4,7 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: demo test test-slow lint bench venv clean
+.PHONY: demo tour test test-slow lint bench bench-learning venv clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -16,6 +16,9 @@ $(BIN)/.installed: pyproject.toml
 venv: $(BIN)/.installed
 
 demo: venv
+	$(BIN)/python train.py --preset demo --overwrite
+
+tour: venv
 	$(BIN)/python -m deeprm.demo
 
 test: venv
@@ -30,6 +33,9 @@ lint: venv
 
 bench: venv
 	$(BIN)/python benchmarks/env_throughput.py
+
+bench-learning: venv
+	$(BIN)/python benchmarks/learning.py
 
 clean:
 	rm -rf $(VENV) *.egg-info

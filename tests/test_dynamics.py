@@ -9,8 +9,8 @@ from deeprm.envs.play import SCRIPTS as EXAMPLES
 from deeprm.envs.play import load_actions
 
 
-def run_script(m, path, slip=0.0):
-    dyn = make_dynamics(m, slip=slip)
+def run_script(m, path, slip=0.0, labelling="gated"):
+    dyn = make_dynamics(m, slip=slip, labelling=labelling)
     cells, flags = dyn.initial(1)
     trace, positions, done_at = [], [], None
     for t, row in enumerate(load_actions(path, m.n_agents), start=1):

@@ -4,10 +4,14 @@
     python -m deeprm.envs show MAP
     python -m deeprm.envs optimal MAP [--method auto|bfs|structured]
     python -m deeprm.envs play MAP --actions FILE [--no-slip] [--json] [--isolated I] [--seed S]
+                               [--labelling gated|physical]
 
 MAP is a named map (``list`` shows them), a generated map name (``three-buttons-25``,
 ``rendezvous-25x4``) or a ``.map`` file. ``--isolated I`` plays agent A_I (1-indexed) alone
-with its simulated teammates; its actions file then has one action a line.
+with its simulated teammates; its actions file then has one action a line. ``--labelling``
+picks the labelling function: ``gated`` (default, the original code's: events only at their
+stage of the task) or ``physical`` (the seed paper's implementation: events on every
+physical change).
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ import argparse
 import json
 import sys
 
+from deeprm.envs.dynamics import LABELLINGS
 from deeprm.envs.named import get_map, map_names
 from deeprm.envs.oracle import Unsolvable, optimal_steps
 from deeprm.envs.play import load_actions, play
@@ -38,6 +43,9 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--json", action="store_true", help="one JSON object a step")
     pl.add_argument("--isolated", type=int, metavar="I", help="play agent A_I alone (1-indexed)")
     pl.add_argument("--seed", type=int, default=0)
+    pl.add_argument("--labelling", default="gated", choices=LABELLINGS,
+                    help="gated: events at their task stage (original); physical: on every "
+                         "physical change (the seed paper's implementation)")
     return p
 
 
@@ -69,7 +77,8 @@ def _play(m, args) -> int:
             )
         agent = args.isolated - 1
     actions = load_actions(args.actions, 1 if agent is not None else m.n_agents)
-    steps = play(m, actions, isolated=agent, slip=0.0 if args.no_slip else 0.02, seed=args.seed)
+    steps = play(m, actions, isolated=agent, slip=0.0 if args.no_slip else 0.02, seed=args.seed,
+                 labelling=args.labelling)
     for s in steps:
         if args.json:
             print(json.dumps({"t": s.t, "positions": s.positions, "label": s.label}))

@@ -12,6 +12,10 @@ makes runs repeatable.
   2 numbers on a 50x50 map, and stepping writes 2 numbers per agent.
 * ``"onehot"``: that concatenation itself, a row one-hot followed by a column one-hot
   (``H + W`` floats, 100 on 50x50: linear in the map's side, not its area), for plain MLPs.
+
+``labelling`` picks the labelling function (``env.labelling``): ``"gated"`` (default, the
+original code's: events only at their stage of the task) or ``"physical"`` (the seed paper's
+implementation: events on every physical change); see ``deeprm.envs.dynamics``.
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from deeprm.envs.dynamics import DEFAULT_SYNC_PROB, make_dynamics
+from deeprm.envs.dynamics import DEFAULT_SYNC_PROB, check_labelling, make_dynamics
 from deeprm.envs.grid import DEFAULT_SLIP, N_ACTIONS
 from deeprm.envs.layout import GridMap
 
@@ -43,6 +47,7 @@ class GridEnvBase(EnvBase):
         sync_prob: float = DEFAULT_SYNC_PROB,
         max_steps: int = DEFAULT_MAX_STEPS,
         obs_mode: str = "position",
+        labelling: str = "gated",
         seed: int | None = None,
     ) -> None:
         if int(batch_size) < 1:
@@ -51,12 +56,15 @@ class GridEnvBase(EnvBase):
             raise ValueError(f"max_steps must be >= 1, got {max_steps}")
         if obs_mode not in OBS_MODES:
             raise ValueError(f"obs_mode must be one of {', '.join(OBS_MODES)}, got {obs_mode!r}")
+        check_labelling(labelling)
         super().__init__(device=device, batch_size=torch.Size([int(batch_size)]))
         self.map = gridmap
         self.max_steps = int(max_steps)
         self.obs_mode = obs_mode
+        self.labelling = labelling
         self.reference = make_dynamics(
-            gridmap, agent, slip=slip, sync_prob=sync_prob, device=self.device
+            gridmap, agent, slip=slip, sync_prob=sync_prob, labelling=labelling,
+            device=self.device,
         )
         self.propositions: tuple[str, ...] = self.reference.propositions
         g = self.grid = self.reference.grid

@@ -14,8 +14,21 @@ A ``Dynamics`` object holds a map's constant tensors and steps a batch of enviro
 * ``StepOut.label``: ``[B]`` int64 bitmask over ``dyn.propositions``; ``done``: ``[B]`` bool
   (team: the team task is complete; isolated: the agent's own sub-task is complete).
 
-Events are gated by the environment's own progress flags, never by an RM: the RM is what
-the agents learn (see shared spec, "Each event fires once, when it happens").
+Two labelling functions (``labelling``, :data:`LABELLINGS`); neither puts an RM inside the
+environment, the RM is what the agents learn:
+
+* ``"gated"`` (default): as the original code of Neary et al. (2021), each event fires only
+  at the stage of the task where it matters (e.g. Rendezvous ``g{i}`` only after the
+  rendezvous ``r``; ThreeButtons ``a2br`` only after green and before red). The original
+  gates by the true RM state; we gate by the environment's own progress flags, which gives
+  the same event sequences (shared spec, "Each event fires once, when it happens").
+* ``"physical"``: as the seed paper's own implementation, events fire on the physical change
+  (an agent arriving on or leaving a cell, a button being stepped on), whatever the task
+  stage; only the sub-task done / team done signals follow the task's real progress. So an
+  agent may e.g. reach its goal before the rendezvous: an incomplete trace that ends in the
+  goal event, which forces a learnt RM to have structure. Its flags are the progress flags
+  plus occupancy flags (who stands on which event cell), which replace the gated mode's
+  registrations (e.g. ``a2_on_red``: A2 stands on red, at any stage).
 """
 
 from __future__ import annotations
@@ -28,6 +41,7 @@ from deeprm.envs.grid import DEFAULT_SLIP
 from deeprm.envs.layout import GridMap
 
 DEFAULT_SYNC_PROB = 0.3  # simulated teammates' events fire w.p. 0.3 per step (spec)
+LABELLINGS: tuple[str, ...] = ("gated", "physical")
 
 
 class StepOut(NamedTuple):
@@ -41,6 +55,7 @@ class Dynamics(Protocol):
     propositions: tuple[str, ...]
     flag_names: tuple[str, ...]
     n_movers: int
+    labelling: str
 
     def initial(self, batch: int) -> tuple[torch.Tensor, torch.Tensor]: ...
 
@@ -68,9 +83,12 @@ def make_dynamics(
     *,
     slip: float = DEFAULT_SLIP,
     sync_prob: float = DEFAULT_SYNC_PROB,
+    labelling: str = "gated",
     device: torch.device | str = "cpu",
 ) -> Dynamics:
-    """Team dynamics (``agent=None``) or agent ``agent``'s isolated dynamics for map ``m``."""
+    """Team dynamics (``agent=None``) or agent ``agent``'s isolated dynamics for map ``m``,
+    with the labelling function ``labelling`` (one of :data:`LABELLINGS`)."""
+    check_labelling(labelling)
     if not 0.0 <= slip < 1.0:
         raise ValueError(f"slip must be in [0, 1), got {slip}")
     if not 0.0 <= sync_prob <= 1.0:
@@ -83,6 +101,18 @@ def make_dynamics(
         from deeprm.envs import rendezvous as mod  # type: ignore[no-redef]
     else:
         raise ValueError(f"unknown task {m.task!r} in map {m.name!r}")
+    physical = labelling == "physical"
     if agent is None:
-        return mod.Team(m, slip=slip, device=device)
-    return mod.Isolated(m, agent, slip=slip, sync_prob=sync_prob, device=device)
+        team = mod.PhysicalTeam if physical else mod.Team
+        return team(m, slip=slip, device=device)
+    isolated = mod.PhysicalIsolated if physical else mod.Isolated
+    return isolated(m, agent, slip=slip, sync_prob=sync_prob, device=device)
+
+
+def check_labelling(labelling: str) -> str:
+    """``labelling`` if it is one of :data:`LABELLINGS`, else a ValueError naming them."""
+    if labelling not in LABELLINGS:
+        raise ValueError(
+            f"unknown labelling {labelling!r}; expected one of {', '.join(LABELLINGS)}"
+        )
+    return labelling

@@ -6,8 +6,10 @@ down, left, none), ``label`` ``[B]`` (bitmask over ``env.propositions``, the age
 propositions), ``subtask_done`` ``[B, 1]``, ``reward`` ``[B, 1]`` (1 when the agent's own
 sub-task is done: the environment's reward; QRM uses the RM's reward instead), ``state``
 ``[B]`` (the compiled state index: the agent's cell and progress flags, see
-``deeprm.envs.compiled``; ``env.decode(state)`` gives cells and flags), ``step_count``.
-An episode ends when the sub-task is done (terminated) or after ``max_steps`` (truncated).
+``deeprm.envs.compiled``; ``env.decode(state)`` gives cells and flags, named by
+``env.flag_names``), ``step_count``. An episode ends when the sub-task is done (terminated)
+or after ``max_steps`` (truncated). ``labelling="physical"`` gives the seed paper's labels
+(see ``deeprm.envs.dynamics``); the default ``"gated"`` the original code's.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ class IsolatedGridEnv(GridEnvBase):
     def __init__(self, gridmap: GridMap, agent: int, batch_size: int = 1, **kwargs) -> None:
         super().__init__(gridmap, int(agent), batch_size, **kwargs)
         self.agent = int(agent)
+        self.flag_names: tuple[str, ...] = self.reference.flag_names
         self.compiled = CompiledIsolated(self.reference)
         c = self.compiled
         cell_of_state = c.cell(torch.arange(c.n_states, device=self.device))

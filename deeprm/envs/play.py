@@ -67,12 +67,14 @@ def play(
     isolated: int | None = None,
     slip: float = DEFAULT_SLIP,
     seed: int = 0,
+    labelling: str = "gated",
 ) -> list[PlayStep]:
-    """Run ``actions`` from the start; ``isolated`` is a 0-indexed agent or None (team)."""
+    """Run ``actions`` from the start; ``isolated`` is a 0-indexed agent or None (team);
+    ``labelling`` one of ``deeprm.envs.dynamics.LABELLINGS``."""
     if isolated is None:
-        env = TeamGridEnv(m, 1, slip=slip, seed=seed)
+        env = TeamGridEnv(m, 1, slip=slip, seed=seed, labelling=labelling)
     else:
-        env = IsolatedGridEnv(m, isolated, 1, slip=slip, seed=seed)
+        env = IsolatedGridEnv(m, isolated, 1, slip=slip, seed=seed, labelling=labelling)
     td = env.reset()
     steps = []
     for t, row in enumerate(actions, start=1):

@@ -5,8 +5,8 @@ see ``base_env``), ``("agents", "action")`` ``[B, N]``, ``("agents", "reward")``
 ``[B, N, 1]`` (the team reward: 1 on completing the task, shared), root ``done``/
 ``terminated``/``truncated`` ``[B, 1]``, ``label`` ``[B]`` (bitmask over
 ``env.propositions``, the team propositions), and the state: ``cells`` ``[B, N]`` (flat
-cell of each agent), ``flags`` ``[B, F]`` (progress flags, named by ``env.flag_names``)
-and ``step_count``.
+cell of each agent), ``flags`` ``[B, F]`` (progress flags and, with
+``labelling="physical"``, occupancy flags; named by ``env.flag_names``) and ``step_count``.
 """
 
 from __future__ import annotations

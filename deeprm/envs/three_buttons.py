@@ -9,6 +9,16 @@ after its button event (door state is read from the flags before the step).
 Isolated env of agent i: the teammates' events are a coin with probability ``sync_prob``
 per step where the event is possible (A1: ``br`` after ``by``; A2: ``by`` at the start and
 ``br`` while registered on red; A3: ``bg`` at the start and ``br`` while on red).
+
+Two labellings (see ``deeprm.envs.dynamics``). :class:`Team` / :class:`Isolated` are the
+``"gated"`` one (the original code's): every event fires once, at its stage of the task
+(``a2br`` only after green and before red, ...). :class:`PhysicalTeam` /
+:class:`PhysicalIsolated` are the ``"physical"`` one (the seed paper's implementation):
+``by``, ``bg``, ``a2br``/``a2lr``, ``a3br``/``a3lr`` and ``g`` fire on every arrival on (or
+leave of) their cell at any stage, ``br`` once when A2 and A3 stayed on red together (in
+isolation: a coin while the agent stays on red, after green); a button's flag (and door) is
+set by its first event; done still needs the real progress (A1 on G with red pressed; A2,
+A3: ``br``).
 """
 
 from __future__ import annotations
@@ -55,6 +65,7 @@ class Team(_Base):
     propositions = THREE_BUTTONS_PROPS
     flag_names = _TEAM_FLAGS
     n_movers = 3
+    labelling = "gated"
 
     def __init__(self, m: GridMap, slip: float = DEFAULT_SLIP, device: torch.device | str = "cpu"):
         super().__init__(m, slip, device)
@@ -100,6 +111,7 @@ class Isolated(_Base):
     """Agent ``agent`` alone, teammates simulated; label over its local propositions."""
 
     n_movers = 1
+    labelling = "gated"
 
     def __init__(
         self,
@@ -156,3 +168,96 @@ class Isolated(_Base):
         br = phase & reg & on & coin
         new_flags = torch.stack([gr | bg, (reg | a3br) & ~a3lr, rd | br], -1)
         return StepOut(new, new_flags, label_bits([bg, a3br, a3lr, br]), br)
+
+
+_PHYSICAL_TEAM_FLAGS = ("yellow", "green", "red", "a2_on_red", "a3_on_red", "a1_on_goal",
+                        "a1_on_yellow", "a2_on_green")
+
+
+class PhysicalTeam(Team):
+    """:class:`Team` with physical labels: the button flags plus who stands on which cell."""
+
+    flag_names = _PHYSICAL_TEAM_FLAGS
+    labelling = "physical"
+
+    def _occupancy(self, cells: torch.Tensor) -> torch.Tensor:
+        """``[B, 5]``: A2 on red, A3 on red, A1 on G, A1 on yellow, A2 on green."""
+        return torch.stack([cells[:, 1] == self.red, cells[:, 2] == self.red,
+                            cells[:, 0] == self.goal, cells[:, 0] == self.yellow,
+                            cells[:, 1] == self.green], -1)
+
+    def initial(self, batch: int) -> tuple[torch.Tensor, torch.Tensor]:
+        cells = self._starts.expand(batch, 3).clone()
+        pressed = torch.zeros(batch, 3, dtype=torch.bool, device=self.device)
+        return cells, torch.cat([pressed, self._occupancy(cells)], -1)
+
+    def events(self, flags: torch.Tensor, new: torch.Tensor) -> StepOut:
+        """Label, next flags and team done, given the flags before the step and new cells."""
+        y, gr, rd, on2, on3, on_g, on_y, on_e = flags.unbind(-1)
+        occ = self._occupancy(new)
+        now2, now3, now_g, now_y, now_e = occ.unbind(-1)
+        by, bg, g = ~on_y & now_y, ~on_e & now_e, ~on_g & now_g
+        a2br, a2lr = ~on2 & now2, on2 & ~now2
+        a3br, a3lr = ~on3 & now3, on3 & ~now3
+        br = ~rd & on2 & on3 & now2 & now3
+        label = label_bits([by, bg, a2br, a2lr, a3br, a3lr, br, g])
+        new_flags = torch.cat([torch.stack([y | by, gr | bg, rd | br], -1), occ], -1)
+        return StepOut(new, new_flags, label, g & rd)
+
+
+class PhysicalIsolated(Isolated):
+    """:class:`Isolated` with physical labels (flags: progress, then occupancy)."""
+
+    labelling = "physical"
+
+    def __init__(
+        self,
+        m: GridMap,
+        agent: int,
+        slip: float = DEFAULT_SLIP,
+        sync_prob: float = 0.3,
+        device: torch.device | str = "cpu",
+    ):
+        super().__init__(m, agent, slip, sync_prob, device)
+        self.flag_names = (
+            ("yellow", "red", "on_goal", "on_yellow"),
+            ("yellow", "green", "on_red", "red", "on_green"),
+            ("green", "on_red", "red"),
+        )[agent]
+        # occupancy flags: column -> the cell it watches
+        self._watch = ({2: self.goal, 3: self.yellow}, {2: self.red, 4: self.green},
+                       {1: self.red})[agent]
+
+    def initial(self, batch: int) -> tuple[torch.Tensor, torch.Tensor]:
+        cells, flags = super().initial(batch)
+        for col, cell in self._watch.items():
+            flags[:, col] = cells[:, 0] == cell
+        return cells, flags
+
+    def step(self, cells, flags, actions, u_slip, u_coin) -> StepOut:
+        coin = u_coin < self.sync_prob
+        if self.agent == 0:  # A1: by on yellow, simulated br after yellow, g on G
+            y, rd, on_g, on_y = flags.unbind(-1)
+            new = self._move(cells, actions, u_slip, rd[:, None])
+            now_g, now_y = new[:, 0] == self.goal, new[:, 0] == self.yellow
+            by, g = ~on_y & now_y, ~on_g & now_g
+            br = y & ~rd & coin
+            return StepOut(new, torch.stack([y | by, rd | br, now_g, now_y], -1),
+                           label_bits([by, br, g]), g & rd)
+        if self.agent == 1:  # A2: simulated by, bg, a2br/a2lr, simulated br staying on red
+            y, gr, on_r, rd, on_e = flags.unbind(-1)
+            new = self._move(cells, actions, u_slip, y[:, None])
+            now_r, now_e = new[:, 0] == self.red, new[:, 0] == self.green
+            by, bg = ~y & coin, ~on_e & now_e
+            a2br, a2lr = ~on_r & now_r, on_r & ~now_r
+            br = gr & ~rd & on_r & now_r & coin
+            new_flags = torch.stack([y | by, gr | bg, now_r, rd | br, now_e], -1)
+            return StepOut(new, new_flags, label_bits([by, bg, a2br, a2lr, br]), br)
+        gr, on_r, rd = flags.unbind(-1)  # A3: simulated bg, a3br/a3lr, simulated br on red
+        new = self._move(cells, actions, u_slip, gr[:, None])
+        now_r = new[:, 0] == self.red
+        bg = ~gr & coin
+        a3br, a3lr = ~on_r & now_r, on_r & ~now_r
+        br = gr & ~rd & on_r & now_r & coin
+        return StepOut(new, torch.stack([gr | bg, now_r, rd | br], -1),
+                       label_bits([bg, a3br, a3lr, br]), br)

@@ -60,12 +60,13 @@ def _one_thread() -> Iterator[None]:
 @_one_thread()
 def collect_isolated(m: GridMap, agent: int, episodes: int, *, batch: int = 256,
                      max_steps: int = 1000, seed: int = 0,
-                     policy: Policy | None = None) -> TraceSet:
+                     policy: Policy | None = None, labelling: str = "gated") -> TraceSet:
     """Traces of ``episodes`` episodes of agent ``agent`` (0-indexed) in its isolated env,
     labels over its local propositions. ``policy(td) -> actions [B]`` (default: uniformly
-    random actions) sees the env's tensordict (``observation``, ``state``, ...)."""
+    random actions) sees the env's tensordict (``observation``, ``state``, ...).
+    ``labelling``: the env's labelling function (``deeprm.envs.dynamics.LABELLINGS``)."""
     env = IsolatedGridEnv(m, agent, batch_size=min(batch, max(episodes, 1)),
-                          max_steps=max_steps, seed=seed)
+                          max_steps=max_steps, seed=seed, labelling=labelling)
     if policy is None:
         gen = torch.Generator().manual_seed(seed)
         b = env.batch_size[0]
@@ -78,11 +79,12 @@ def collect_isolated(m: GridMap, agent: int, episodes: int, *, batch: int = 256,
 
 @_one_thread()
 def collect_team(m: GridMap, episodes: int, *, epsilon: float = 0.3, batch: int = 256,
-                 max_steps: int = 1000, seed: int = 0) -> TraceSet:
+                 max_steps: int = 1000, seed: int = 0, labelling: str = "gated") -> TraceSet:
     """Team traces (labels over the team propositions; goal: the team task is complete) of
-    ``episodes`` episodes under :class:`SubgoalPolicy` with random-action rate ``epsilon``."""
+    ``episodes`` episodes under :class:`SubgoalPolicy` with random-action rate ``epsilon``,
+    in the team env with labelling function ``labelling``."""
     env = TeamGridEnv(m, batch_size=min(batch, max(episodes, 1)), max_steps=max_steps,
-                      seed=seed)
+                      seed=seed, labelling=labelling)
     pol = SubgoalPolicy(m, epsilon, seed=seed)
     return _run(env, episodes, lambda td: pol(td["cells"], td["flags"]), ("agents", "action"))
 
@@ -154,7 +156,8 @@ class _Targets:
 
     @staticmethod
     def of(m: GridMap) -> _Targets:
-        """The sub-goals of :class:`SubgoalPolicy` on ``m``, by the team env's flags."""
+        """The sub-goals of :class:`SubgoalPolicy` on ``m``, by the team env's flags (the
+        flags read here have the same index under both labellings)."""
         if m.task == "three-buttons":
             b = m.buttons
             assert m.goal is not None
@@ -266,3 +269,10 @@ def next_actions(move: torch.Tensor, target: int, blocked: torch.Tensor | None =
     here = torch.arange(hw)
     stuck = (dist == 0) | (dist >= UNREACHABLE) | (move[here, best] == here)
     return torch.where(stuck, NONE, best)
+
+
+def run_episodes(env: IsolatedGridEnv | TeamGridEnv, episodes: int, policy: Policy,
+                 action_key: str | tuple[str, str] = "action") -> TraceSet:
+    """The traces of ``episodes`` episodes of ``policy`` on the batched ``env`` (any
+    labelling): ``policy(td)`` returns the actions to write under ``action_key``."""
+    return _run(env, episodes, policy, action_key)

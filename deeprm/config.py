@@ -1,0 +1,158 @@
+"""Run configuration: one frozen dataclass, named presets, parsed by ``train.py`` with tyro.
+
+``--steps`` counts environment transitions *per agent* (the paper's x-axis): each training
+iteration steps every agent's batch of ``n_envs`` isolated envs once, so an iteration is
+``n_envs`` transitions per agent.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+RM_MODES = ("learnt", "provided", "none", "global")
+
+
+@dataclass(frozen=True)
+class Config:
+    """Multi-agent QRM with reward machines learnt from traces (the paper's Algorithm 1)."""
+
+    task: str = "rendezvous"
+    """Map: a named map (three-buttons, rendezvous, rendezvous-3..10), a generated map
+    (three-buttons-<size>, rendezvous-<size>x<agents>) or a .map file."""
+    rm: Literal["learnt", "provided", "none", "global"] = "learnt"
+    """learnt: Algorithm 1; provided: the paper's hand-made local RMs; none: a 2-state RM
+    reaching uA when the sub-task is done; global: learn one RM from team traces, project."""
+    agent: Literal["deep", "tabular"] = "deep"
+    """deep: DQN with RM-state heads; tabular: exact Q-tables over (cell, u), small maps."""
+    seed: int = 0
+    steps: int = 100_000
+    """Environment transitions per agent."""
+    out: Path | None = None
+    """Run directory (default: runs/<task>-<rm>-<agent>-s<seed>)."""
+    resume: Path | None = None
+    """Continue the killed run in this directory (its config.json wins)."""
+    device: Literal["cpu", "cuda"] = "cpu"
+
+    # environments
+    labelling: Literal["physical", "gated"] = "physical"
+    """physical: events fire on the physical change at any task stage (the seed paper's
+    implementation); gated: only at the stage where they matter (the original's)."""
+    n_envs: int = 4
+    """Isolated envs per agent, stepped as one batch."""
+    max_steps: int = 1000
+    """Episode cap T in the isolated envs (the original: 1000)."""
+    sync_prob: float = 0.3
+    slip: float = 0.02
+
+    # deep Q-learning
+    qnet: Literal["heads", "per-state"] = "heads"
+    hidden: int = 64
+    embed: int = 32
+    lr: float = 1e-3
+    gamma: float = 0.9
+    batch_size: int = 128
+    buffer_size: int = 100_000
+    learning_starts: int = 500
+    """Transitions per agent before the first gradient step."""
+    target_update: int = 100
+    """Gradient steps between hard target-network updates."""
+    eps_start: float = 1.0
+    eps_end: float = 0.05
+    eps_decay: int = 10_000
+    """Transitions per agent over which epsilon decays linearly."""
+    double: bool = False
+    """Double DQN targets."""
+    warm_start: bool = False
+    """On an RM change keep the torso and the heads of surviving states (beyond the paper,
+    which resets the Q-functions)."""
+
+    # tabular QRM (the original's hyperparameters)
+    alpha: float = 0.8
+    beta: float = 50.0
+    """Boltzmann inverse temperature of the tabular agent's exploration."""
+
+    # RM induction
+    induction_timeout: float = 120.0
+    """Seconds per inducer call before giving up at the current state count."""
+    max_rm_states: int = 12
+    global_episodes: int = 1_000
+    """--rm global: random team episodes collected to learn the global RM from."""
+
+    # evaluation and run
+    eval_every: int = 2_000
+    """Transitions per agent between team evaluations."""
+    eval_episodes: int = 10
+    eval_max_steps: int = 1_000
+    checkpoint_minutes: float = 5.0
+    """Wall-clock minutes between checkpoints (taken at evaluation points; 0: every one)."""
+    threads: int = 1
+    progress: bool = True
+    overwrite: bool = False
+    """Replace an existing run in the --out directory."""
+    debug_kill_at: int = 0
+    """Tests only: SIGKILL the process at the first evaluation at or after this step."""
+
+    def validate(self) -> Config:
+        """Raise ValueError naming the first impossible setting; returns self."""
+        positive = ("steps", "n_envs", "max_steps", "hidden", "embed", "batch_size",
+                    "buffer_size", "target_update", "eval_every", "eval_episodes",
+                    "eval_max_steps", "threads", "max_rm_states", "global_episodes")
+        for name in positive:
+            if getattr(self, name) < 1:
+                raise ValueError(f"--{name.replace('_', '-')} must be >= 1, "
+                                 f"got {getattr(self, name)}")
+        checks = [
+            (0 < self.gamma < 1, "--gamma must be in (0, 1)"),
+            (self.lr > 0, "--lr must be positive"),
+            (0 <= self.eps_end <= self.eps_start <= 1, "need 0 <= --eps-end <= --eps-start <= 1"),
+            (0 < self.alpha <= 1, "--alpha must be in (0, 1]"),
+            (0 <= self.sync_prob <= 1, "--sync-prob must be in [0, 1]"),
+            (0 <= self.slip < 1, "--slip must be in [0, 1)"),
+            (self.induction_timeout > 0, "--induction-timeout must be positive"),
+            (self.checkpoint_minutes >= 0, "--checkpoint-minutes must be >= 0"),
+            (self.max_rm_states >= 2, "--max-rm-states must be >= 2"),
+        ]
+        for ok, message in checks:
+            if not ok:
+                raise ValueError(message)
+        return self
+
+    def run_dir(self) -> Path:
+        if self.out is not None:
+            return Path(self.out)
+        return Path("runs") / f"{self.task}-{self.rm}-{self.agent}-s{self.seed}"
+
+    def to_json(self) -> str:
+        data = {k: (str(v) if isinstance(v, Path) else v)
+                for k, v in dataclasses.asdict(self).items()}
+        return json.dumps(data, indent=2, sort_keys=True)
+
+    @classmethod
+    def from_json(cls, text: str) -> Config:
+        data = json.loads(text)
+        for key in ("out", "resume"):
+            if data.get(key) is not None:
+                data[key] = Path(data[key])
+        known = {f.name for f in dataclasses.fields(cls)}
+        return cls(**{k: v for k, v in data.items() if k in known})
+
+
+# Named presets: defaults per task; every field can still be overridden on the command line.
+PRESETS: dict[str, Config] = {
+    "rendezvous": Config(task="rendezvous"),
+    "three-buttons": Config(task="three-buttons"),
+    "rendezvous-10": Config(task="rendezvous-10", steps=300_000),
+    "three-buttons-25": Config(task="three-buttons-25", steps=500_000, max_steps=2_500,
+                               eval_max_steps=2_500, eps_decay=200_000),
+    "three-buttons-50": Config(task="three-buttons-50", steps=2_000_000, max_steps=5_000,
+                               eval_max_steps=5_000, eps_decay=800_000, n_envs=64),
+    "rendezvous-25x4": Config(task="rendezvous-25x4", steps=500_000, max_steps=2_500,
+                              eval_max_steps=2_500, eps_decay=200_000),
+    "rendezvous-25x10": Config(task="rendezvous-25x10", steps=1_000_000, max_steps=2_500,
+                               eval_max_steps=2_500, eps_decay=400_000),
+    "demo": Config(task="rendezvous", steps=30_000, out=Path("runs/demo")),
+}

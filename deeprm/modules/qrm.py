@@ -1,0 +1,101 @@
+"""QRM as counterfactual relabelling of replayed transitions over every RM state.
+
+The replay buffer stores ``(observation, action, next_observation, label, terminated)``:
+labels, not RM states, so its contents stay valid when the RM is relearnt. For a sampled
+transition and **every** RM state u (paper, Alg. 1 l.14-17):
+
+    u', r  = delta_u(u, label), delta_r(u, u')
+    target = r + gamma * (1 - [u' = uA or terminated]) * max_a' Qbar(s', u', a')
+
+``terminated`` is the env's own "sub-task done" (the episode cannot go on). uA has no
+Q-function (no outgoing edges), so its rows are masked out of the loss. With
+``final_on_done`` (the ``--rm none`` baseline: a 2-state RM that reaches uA exactly when the
+sub-task is done) u' is uA wherever ``terminated``.
+
+:class:`QRMLoss` is a TorchRL ``LossModule`` with a hard-updated target network; with
+``double=True`` the greedy next action is picked by the online network (Double DQN).
+"""
+
+from __future__ import annotations
+
+import copy
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torch import nn
+from torchrl.objectives import LossModule
+
+from deeprm.rm.tensor import TensorRM
+
+
+def relabel(rm: TensorRM, label: torch.Tensor, terminated: torch.Tensor,
+            final_on_done: bool = False) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """``(u_next, reward, stop)``, each ``[B, |U|]``: the RM step from every state u, its
+    reward and whether bootstrapping stops (u' = uA or the env terminated)."""
+    u_next, reward = rm.step_all(label)
+    term = terminated.reshape(-1, 1).bool()
+    if final_on_done:
+        u_next = torch.where(term, torch.full_like(u_next, rm.uA), u_next)
+        u = torch.arange(rm.n_states, device=label.device)
+        reward = ((u_next == rm.uA) & (u != rm.uA)).to(reward.dtype)
+    return u_next, reward, (u_next == rm.uA) | term
+
+
+def qrm_targets(rm: TensorRM, q_next: torch.Tensor, label: torch.Tensor,
+                terminated: torch.Tensor, gamma: float, final_on_done: bool = False,
+                q_next_online: torch.Tensor | None = None) -> torch.Tensor:
+    """Targets ``[B, |U|]`` from next-state values ``q_next [B, |U|, |A|]`` (target net).
+
+    ``q_next_online`` (Double DQN) picks the greedy action that ``q_next`` evaluates."""
+    u_next, reward, stop = relabel(rm, label, terminated, final_on_done)
+    idx = u_next[..., None].expand(-1, -1, q_next.shape[-1])
+    q_u = torch.gather(q_next, 1, idx)  # [B, |U|, |A|]: Qbar(s', u'(u), .)
+    if q_next_online is None:
+        v = q_u.max(-1).values
+    else:
+        greedy = torch.gather(q_next_online, 1, idx).argmax(-1, keepdim=True)
+        v = torch.gather(q_u, -1, greedy).squeeze(-1)
+    return reward + gamma * (~stop).to(v.dtype) * v
+
+
+class QRMLoss(LossModule):
+    """DQN loss over every RM state of each replayed transition (see the module docstring).
+
+    Reads ``observation``, ``action``, ``label``, ``terminated`` and
+    ``("next", "observation")`` from the sampled tensordict; writes ``loss``.
+    """
+
+    def __init__(self, value_network: nn.Module, rm: TensorRM, *, gamma: float = 0.9,
+                 double: bool = False, final_on_done: bool = False,
+                 loss: str = "smooth_l1") -> None:
+        super().__init__()
+        if loss not in ("smooth_l1", "l2"):
+            raise ValueError(f"loss must be smooth_l1 or l2, got {loss!r}")
+        self.value_network = value_network
+        self.target_network = copy.deepcopy(value_network).requires_grad_(False)
+        self.rm, self.gamma, self.double = rm, float(gamma), bool(double)
+        self.final_on_done, self.loss_kind = bool(final_on_done), loss
+        self._valid = torch.arange(rm.n_states) != rm.uA
+
+    @torch.no_grad()
+    def update_target(self) -> None:
+        """Hard update: the target network becomes a copy of the online one."""
+        self.target_network.load_state_dict(self.value_network.state_dict())
+
+    def forward(self, td: TensorDictBase) -> TensorDict:
+        obs, nxt = td["observation"], td["next", "observation"]
+        with torch.no_grad():
+            q_next = self.target_network(nxt)
+            online = self.value_network(nxt) if self.double else None
+            target = qrm_targets(self.rm, q_next, td["label"], td["terminated"], self.gamma,
+                                 self.final_on_done, online)
+        q = self.value_network(obs)  # [B, |U|, |A|]
+        a = td["action"].reshape(-1, 1, 1).expand(-1, q.shape[1], 1)
+        q_sa = torch.gather(q, -1, a).squeeze(-1)[:, self._valid]
+        target = target[:, self._valid]
+        if self.loss_kind == "l2":
+            value = (q_sa - target).pow(2).mean()
+        else:
+            value = nn.functional.smooth_l1_loss(q_sa, target)
+        return TensorDict({"loss": value, "td_error": (q_sa - target).abs().mean().detach()},
+                          batch_size=[])

@@ -1,0 +1,210 @@
+"""One agent's part of Algorithm 1 (paper, Sec. 3.2), batched over ``n_envs`` isolated envs.
+
+Per step: act on Q(s, u_t, .), step the envs, extend each env's trace with its label, move
+the RM state u_{t+1} = delta_u(u_t, L), and hand the transitions to the Q-learner (which
+relabels them for every RM state). Then, with RM learning on (``learn=True``):
+
+* goal trace (the env says the sub-task is done): add it and its strict prefixes;
+* counterexample (u_{t+1} = uA but the sub-task is not done): add it as incomplete;
+* timeout (T steps): add it as incomplete.
+
+Each case ends the episode. If the current RM misclassifies a new example (a goal trace it
+does not accept, any counterexample), the RM is relearnt, once per step for all of the
+step's new examples (``LearnRM`` grows the state count from the current one until an RM
+fits). On a change the Q-functions are reset (``InitializeQ``) and every running env's RM
+state is recomputed by traversing its trace under the new RM.
+
+Traces are kept without their empty labels: every RM edge needs a positive literal, so empty
+labels never move an RM (:func:`deeprm.induction.traces.strip_empty`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import torch
+from tensordict import TensorDict
+
+from deeprm.config import Config
+from deeprm.envs.isolated_env import IsolatedGridEnv
+from deeprm.envs.layout import GridMap
+from deeprm.induction.inducer import learn_rm
+from deeprm.induction.traces import TraceSet
+from deeprm.rm import RewardMachine
+from deeprm.rm.tensor import TensorRM, bits_to_label
+from deeprm.training.qlearners import epsilon, make_qlearner
+
+
+@dataclass
+class RMEvent:
+    """An RM the agent switched to, the step (transitions) at which, and why."""
+
+    step: int
+    rm: RewardMachine
+    seconds: float = 0.0
+    examples: int = 0
+
+
+@dataclass
+class AgentStats:
+    inducer_calls: int = 0
+    inducer_seconds: float = 0.0
+    inducer_failures: int = 0
+    goal_episodes: int = 0
+    episodes: int = 0
+    history: list[RMEvent] = field(default_factory=list)
+
+
+class AgentRun:
+    """Agent ``index`` (0-indexed): its isolated envs, traces, examples, RM and Q-learner."""
+
+    def __init__(self, cfg: Config, gridmap: GridMap, index: int, rm: RewardMachine, *,
+                 learn: bool, final_on_done: bool, device: torch.device, seed: int) -> None:
+        self.cfg, self.index, self.learn, self.device = cfg, index, learn, device
+        self.env = IsolatedGridEnv(gridmap, index, batch_size=cfg.n_envs, device=device,
+                                   max_steps=cfg.max_steps, slip=cfg.slip,
+                                   sync_prob=cfg.sync_prob, labelling=cfg.labelling,
+                                   seed=seed)
+        self.props = self.env.propositions
+        self.examples = TraceSet(self.props)
+        self.gen = torch.Generator(device=device).manual_seed(seed + 7919)
+        self.rm, self.trm = rm, TensorRM(rm, self.props, device=device)
+        g = self.env.grid
+        self.q = make_qlearner(cfg, g.height, g.width, self.trm, final_on_done, device)
+        self.final_on_done = final_on_done
+        self.stats = AgentStats(history=[RMEvent(0, rm)])
+        self.steps = 0
+        # exploration clock: a learning agent explores fully until its first RM change
+        # (its first goal trace: before it, no reward exists to exploit)
+        self.explore_from: int | None = None if learn else 0
+        self.td = self.env.reset()
+        b = cfg.n_envs
+        self.u = torch.full((b,), self.trm.u0, dtype=torch.long, device=device)
+        self.traces: list[list[int]] = [[] for _ in range(b)]  # non-empty label bitmasks
+        self._labels: dict[int, frozenset[str]] = {}
+        self._pending = False  # a running trace became a counterexample after a relearn
+
+    @property
+    def epsilon(self) -> float:
+        clock = None if self.explore_from is None else self.steps - self.explore_from
+        return epsilon(self.cfg, clock)
+
+    # -- one step --------------------------------------------------------------------------
+    def step(self) -> float | None:
+        """One batched step of every env; returns the learner's loss (None before learning)."""
+        td, b = self.td, self.cfg.n_envs
+        obs = td["observation"]
+        td["action"] = self.q.act(obs, self.u, self.epsilon, self.gen)
+        nxt = self.env.step(td)["next"]
+        label = nxt["label"]
+        term, trunc = nxt["terminated"].reshape(b), nxt["truncated"].reshape(b)
+        u_next, _ = self.trm.step(self.u, label)
+        if self.final_on_done:
+            u_next = torch.where(term, torch.full_like(u_next, self.trm.uA), u_next)
+        batch = TensorDict({"observation": obs, "action": td["action"], "label": label,
+                            "terminated": term, "next": {"observation": nxt["observation"]}},
+                           batch_size=[b])
+        self.steps += b
+        loss = self.q.observe(batch, self.steps)
+        at_final = u_next == self.trm.uA
+        counter = at_final & ~term
+        ended = term | trunc | counter
+        relearn = self._pending
+        for env, bits in enumerate(label.tolist()):
+            if bits:
+                self.traces[env].append(bits)
+        if ended.any():
+            goal_l, counter_l = term.tolist(), counter.tolist()
+            final_l = at_final.tolist()
+            for env in ended.nonzero()[:, 0].tolist():
+                trace = self._trace(env)
+                if self.learn:
+                    if goal_l[env]:
+                        self.examples.add_goal(trace)
+                        relearn |= not final_l[env]
+                    else:
+                        self.examples.add_incomplete(trace)
+                        relearn |= counter_l[env]
+                self.stats.episodes += 1
+                self.stats.goal_episodes += int(goal_l[env])
+                self.traces[env] = []
+            u_next = torch.where(ended, torch.full_like(u_next, self.trm.u0), u_next)
+            nxt = self.env.reset(nxt.set("_reset", ended[:, None]))
+        self.td, self.u = nxt, u_next
+        if relearn and self.learn:
+            self.relearn()
+        return loss
+
+    def _trace(self, env: int) -> list[frozenset[str]]:
+        out = []
+        for bits in self.traces[env]:
+            lab = self._labels.get(bits)
+            if lab is None:
+                lab = self._labels[bits] = bits_to_label(bits, self.props)
+            out.append(lab)
+        return out
+
+    # -- relearning ------------------------------------------------------------------------
+    def relearn(self) -> bool:
+        """LearnRM on all examples; on a change reset Q and recompute the RM states."""
+        self._pending = False
+        t0 = time.perf_counter()
+        result = learn_rm(self.examples, propositions=self.props,
+                          start_states=self.rm.n_states, max_states=self.cfg.max_rm_states,
+                          timeout=self.cfg.induction_timeout)
+        seconds = time.perf_counter() - t0
+        self.stats.inducer_calls += 1
+        self.stats.inducer_seconds += seconds
+        if result.rm is None:
+            self.stats.inducer_failures += 1
+            print(f"agent {self.index + 1}: {result.message}; keeping the current RM")
+            return False
+        if result.rm == self.rm:
+            return False
+        self.set_rm(result.rm, seconds)
+        return True
+
+    def set_rm(self, rm: RewardMachine, seconds: float = 0.0) -> None:
+        """Switch to ``rm``: reset (or warm-start) Q, recompute running envs' RM states."""
+        old = self.rm
+        if self.explore_from is None:
+            self.explore_from = self.steps
+        self.rm, self.trm = rm, TensorRM(rm, self.props, device=self.device)
+        survivors = None
+        if self.cfg.warm_start:
+            survivors = {rm.index(s): old.index(s) for s in rm.states if s in old.states}
+        self.q.reset(self.trm, survivors)
+        self.stats.history.append(RMEvent(self.steps, rm, seconds, len(self.examples)))
+        states = [rm.index(rm.traverse(self._trace(env))[-1]) for env in range(self.cfg.n_envs)]
+        u = torch.tensor(states, dtype=torch.long, device=self.device)
+        stale = u == self.trm.uA  # its trace is now accepted although the task is not done
+        if stale.any():
+            for env in stale.nonzero()[:, 0].tolist():
+                self.examples.add_incomplete(self._trace(env))
+                self.traces[env] = []
+            u = torch.where(stale, torch.full_like(u, self.trm.u0), u)
+            self.td = self.env.reset(self.td.set("_reset", stale[:, None]))
+            self._pending = True
+        self.u = u
+
+    # -- checkpoints -----------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        return {"q": self.q.state_dict(), "rm": self.rm, "trm_n": self.trm.n_states,
+                "examples": self.examples, "stats": self.stats, "steps": self.steps,
+                "td": self.td.clone(), "u": self.u.clone(), "traces": self.traces,
+                "env_rng": self.env.rng.get_state(), "gen": self.gen.get_state(),
+                "pending": self._pending,
+                "explore_from": self.explore_from}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.rm = state["rm"]
+        self.trm = TensorRM(self.rm, self.props, device=self.device)
+        self.q.reset(self.trm)
+        self.q.load_state_dict(state["q"])
+        self.examples, self.stats, self.steps = state["examples"], state["stats"], state["steps"]
+        self.td, self.u, self.traces = state["td"], state["u"], state["traces"]
+        self.env.rng.set_state(state["env_rng"])
+        self.gen.set_state(state["gen"])
+        self._pending = state["pending"]
+        self.explore_from = state["explore_from"]

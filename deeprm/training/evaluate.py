@@ -1,0 +1,76 @@
+"""Team evaluation as in the paper: all agents act greedily together in the team env.
+
+Each agent observes its own position and tracks its own RM state from the team label
+restricted to its propositions (its local labelling function); once its RM is in uA its
+sub-task is done and it stays put (action ``none``). An episode succeeds (team reward 1)
+when the team env reports the task complete; ``team_steps`` is the step at which that
+happened, or the cap for failed episodes. Runs ``episodes`` episodes as one batch.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import torch
+
+from deeprm.envs.layout import GridMap
+from deeprm.envs.team_env import TeamGridEnv
+from deeprm.rm.tensor import TensorRM
+
+NONE_ACTION = 4
+
+
+@dataclass
+class EvalResult:
+    team_success: float  # mean team reward over the episodes
+    team_steps: float  # mean steps to goal, capped
+    successes: list[bool]
+    steps: list[int]
+    positions: list[list[list[int]]] | None = None  # first episode: [t][agent] = (row, col)
+    rm_states: list[list[int]] | None = None  # first episode: [t][agent] = u index
+
+
+@torch.no_grad()
+def evaluate_team(gridmap: GridMap, learners: Sequence, rms: Sequence[TensorRM], *,
+                  episodes: int, max_steps: int, seed: int, labelling: str, slip: float,
+                  device: torch.device, record: bool = False) -> EvalResult:
+    """``learners[i].greedy(obs [B, 2], u [B]) -> actions [B]``; ``rms[i]`` is agent i's RM
+    over its local propositions. ``record`` keeps the first episode's positions and RM
+    states (for playback)."""
+    env = TeamGridEnv(gridmap, batch_size=episodes, device=device, max_steps=max_steps,
+                      labelling=labelling, slip=slip, seed=seed)
+    team = env.propositions
+    views = [TensorRM(rm.rm, team, device=device) for rm in rms]  # ignores others' props
+    n = env.n_agents
+    td = env.reset()
+    u = torch.stack([torch.full((episodes,), v.u0, dtype=torch.long, device=device)
+                     for v in views], 1)
+    done = torch.zeros(episodes, dtype=torch.bool, device=device)
+    steps = torch.full((episodes,), max_steps, dtype=torch.long, device=device)
+    positions, states = [], []
+    if record:
+        positions.append(td["agents", "observation"][0].tolist())
+        states.append(u[0].tolist())
+    for t in range(1, max_steps + 1):
+        obs = td["agents", "observation"]
+        actions = torch.stack([learners[i].greedy(obs[:, i], u[:, i]) for i in range(n)], 1)
+        final = torch.stack([u[:, i] == views[i].uA for i in range(n)], 1)
+        actions = torch.where(final, torch.full_like(actions, NONE_ACTION), actions)
+        td["agents", "action"] = actions
+        nxt = env.step(td)["next"]
+        label = nxt["label"]
+        u = torch.stack([views[i].step(u[:, i], label)[0] for i in range(n)], 1)
+        finished = nxt["terminated"].reshape(-1) & ~done
+        steps = torch.where(finished, torch.full_like(steps, t), steps)
+        done |= finished
+        if record and not bool(done[0]) or record and bool(finished[0]):
+            positions.append(nxt["agents", "observation"][0].tolist())
+            states.append(u[0].tolist())
+        if bool(done.all()):
+            break
+        td = nxt
+    succ = done.tolist()
+    return EvalResult(float(done.float().mean()), float(steps.float().mean()), succ,
+                      steps.tolist(), positions if record else None,
+                      states if record else None)

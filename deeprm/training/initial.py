@@ -1,0 +1,78 @@
+"""Each mode's starting RMs (``--rm learnt | provided | none | global``).
+
+* learnt: the paper's InitializeRM, {u0, uA} without edges; Algorithm 1 learns from there.
+* provided: the paper's hand-made local RMs (:func:`deeprm.rm.library.task_rms`).
+* none: a 2-state RM whose uA is reached exactly when the env says the sub-task is done
+  (``final_on_done``): plain decentralised Q-learning without RM structure.
+* global: random team episodes in the team env -> one global RM over the team propositions
+  (same inducer) -> projected onto each agent, then trained as provided. If no team goal
+  trace is seen, the RMs stay trivial (no reward ever), and the run says so.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import torch
+
+from deeprm.config import Config
+from deeprm.envs.grid import N_ACTIONS
+from deeprm.envs.layout import GridMap
+from deeprm.envs.team_env import TeamGridEnv
+from deeprm.induction.collect import run_episodes
+from deeprm.induction.global_rm import learn_global
+from deeprm.rm import RewardMachine
+from deeprm.rm.library import task_rms
+from deeprm.tasks import local_propositions
+
+
+@dataclass
+class InitialRMs:
+    rms: list[RewardMachine]
+    learn: bool = False
+    final_on_done: bool = False
+    global_rm: RewardMachine | None = None
+    notes: list[str] = field(default_factory=list)
+    info: dict = field(default_factory=dict)
+
+
+def initial_rms(cfg: Config, gridmap: GridMap) -> InitialRMs:
+    n = gridmap.n_agents
+    props = [local_propositions(gridmap.task, n, i) for i in range(n)]
+    trivial = [RewardMachine.trivial(p) for p in props]
+    if cfg.rm == "learnt":
+        return InitialRMs(trivial, learn=True)
+    if cfg.rm == "none":
+        return InitialRMs(trivial, final_on_done=True)
+    if cfg.rm == "provided":
+        return InitialRMs(list(task_rms(gridmap.task, n)[1]))
+    return _global(cfg, gridmap, props, trivial)
+
+
+def _global(cfg: Config, gridmap: GridMap, props: list[tuple[str, ...]],
+            trivial: list[RewardMachine]) -> InitialRMs:
+    batch = min(256, cfg.global_episodes)
+    env = TeamGridEnv(gridmap, batch_size=batch, max_steps=cfg.max_steps,
+                      labelling=cfg.labelling, slip=cfg.slip, seed=cfg.seed + 104729)
+    gen = torch.Generator().manual_seed(cfg.seed)
+
+    def policy(td):
+        return torch.randint(0, N_ACTIONS, (batch, gridmap.n_agents), generator=gen)
+
+    traces = run_episodes(env, cfg.global_episodes, policy, ("agents", "action"))
+    info = {"team_episodes": cfg.global_episodes, "team_goal_traces": len(traces.goal),
+            "team_traces": len(traces)}
+    if not traces.goal:
+        note = (f"--rm global: no team goal trace in {cfg.global_episodes} random team "
+                f"episodes, so no global RM can be learnt; the agents keep trivial RMs "
+                f"(never rewarded)")
+        return InitialRMs(trivial, notes=[note], info=info)
+    g, local, result = learn_global(traces, props, propositions=traces.propositions,
+                                    timeout=cfg.induction_timeout, max_states=64)
+    info |= {"inducer_seconds": result.seconds, "inducer_status": result.status}
+    if g is None:
+        note = f"--rm global: {result.message}; the agents keep trivial RMs"
+        return InitialRMs(trivial, notes=[note], info=info)
+    note = (f"--rm global: learnt a {g.n_states}-state global RM from {len(traces.goal)} "
+            f"team goal traces in {result.seconds:.1f} s, projected onto each agent")
+    return InitialRMs(local, global_rm=g, notes=[note], info=info)

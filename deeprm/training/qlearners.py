@@ -1,0 +1,166 @@
+"""The two Q-learners behind one interface: deep (DQN over RM-state heads) and tabular.
+
+Both learn Q(s, u, a) for every RM state u of the current RM from the same relabelled
+transitions (:mod:`deeprm.modules.qrm`); only storage and update differ:
+
+* :class:`DeepQ`: a TorchRL replay buffer of ``(observation, action, next observation,
+  label, terminated)``; each ``observe`` adds the batch and takes one gradient step of
+  :class:`~deeprm.modules.qrm.QRMLoss`. The buffer keeps labels, so it survives RM changes.
+* :class:`TabularQ`: the original's decentralised QRM: a table ``Q[cell, u, a]`` updated
+  online for every u with step size alpha, Boltzmann exploration.
+
+``reset(rm)`` is the paper's ``InitializeQ`` after relearning (``--warm-start`` keeps what
+survives in the deep learner).
+"""
+
+from __future__ import annotations
+
+import logging
+
+import torch
+from tensordict import TensorDict
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+
+from deeprm.config import Config
+from deeprm.modules.qnet import make_qnet, transfer
+from deeprm.modules.qrm import QRMLoss, qrm_targets
+from deeprm.rm.tensor import TensorRM
+
+logging.getLogger("torchrl").setLevel(logging.WARNING)
+N_ACTIONS = 5
+
+
+def epsilon(cfg: Config, step: int | None) -> float:
+    """Linear decay from ``eps_start`` to ``eps_end`` over ``eps_decay`` transitions;
+    ``step=None`` (no goal trace seen yet by a learning agent): ``eps_start``."""
+    if step is None:
+        return cfg.eps_start
+    frac = min(1.0, max(step, 0) / cfg.eps_decay)
+    return cfg.eps_start + frac * (cfg.eps_end - cfg.eps_start)
+
+
+class DeepQ:
+    """DQN with one head per RM state; ``observe`` = store + one gradient step."""
+
+    def __init__(self, cfg: Config, height: int, width: int, rm: TensorRM,
+                 final_on_done: bool, device: torch.device) -> None:
+        self.cfg, self.hw, self.device = cfg, (height, width), device
+        self.final_on_done = final_on_done
+        self.replay = TensorDictReplayBuffer(
+            storage=LazyTensorStorage(cfg.buffer_size, device=device),
+            batch_size=cfg.batch_size)
+        self.gradient_steps = 0
+        self.reset(rm)
+
+    def reset(self, rm: TensorRM, survivors: dict[int, int] | None = None) -> None:
+        """New network for ``rm``'s state count (fresh, or warm-started from the old one)."""
+        cfg = self.cfg
+        net = make_qnet(cfg.qnet, *self.hw, rm.n_states, N_ACTIONS, cfg.hidden, cfg.embed)
+        net = net.to(self.device)
+        if survivors is not None and hasattr(self, "loss"):
+            transfer(self.loss.value_network, net, survivors)
+        self.rm = rm
+        self.loss = QRMLoss(net, rm, gamma=cfg.gamma, double=cfg.double,
+                            final_on_done=self.final_on_done)
+        self.optim = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+
+    @property
+    def net(self) -> torch.nn.Module:
+        return self.loss.value_network
+
+    @torch.no_grad()
+    def greedy(self, obs: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        q = self.net(obs)
+        return q[torch.arange(len(u), device=u.device), u].argmax(-1)
+
+    def act(self, obs: torch.Tensor, u: torch.Tensor, eps: float,
+            gen: torch.Generator) -> torch.Tensor:
+        """Epsilon-greedy on Q(s, u, .)."""
+        greedy = self.greedy(obs, u)
+        b = len(u)
+        explore = torch.rand(b, generator=gen, device=gen.device) < eps
+        rand = torch.randint(0, N_ACTIONS, (b,), generator=gen, device=gen.device)
+        return torch.where(explore.to(greedy.device), rand.to(greedy.device), greedy)
+
+    def observe(self, batch: TensorDict, step: int) -> float | None:
+        """Store the transitions; one gradient step once ``learning_starts`` is reached."""
+        self.replay.extend(batch)
+        if step < self.cfg.learning_starts:
+            return None
+        sample = self.replay.sample()
+        loss = self.loss(sample)["loss"]
+        self.optim.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(self.net.parameters(), 10.0)
+        self.optim.step()
+        self.gradient_steps += 1
+        if self.gradient_steps % self.cfg.target_update == 0:
+            self.loss.update_target()
+        return float(loss.detach())
+
+    def state_dict(self) -> dict:
+        return {"net": self.loss.state_dict(), "optim": self.optim.state_dict(),
+                "replay": self.replay.state_dict(), "gradient_steps": self.gradient_steps}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.loss.load_state_dict(state["net"])
+        self.optim.load_state_dict(state["optim"])
+        self.replay.load_state_dict(state["replay"])
+        self.gradient_steps = state["gradient_steps"]
+
+
+class TabularQ:
+    """Exact Q-table over (cell, u, a): the original's tabular decentralised QRM."""
+
+    def __init__(self, cfg: Config, height: int, width: int, rm: TensorRM,
+                 final_on_done: bool, device: torch.device) -> None:
+        self.cfg, self.hw, self.device = cfg, (height, width), device
+        self.final_on_done = final_on_done
+        self.reset(rm)
+
+    def reset(self, rm: TensorRM, survivors: dict[int, int] | None = None) -> None:
+        del survivors  # the table restarts from zero, as the paper's InitializeQ
+        self.rm = rm
+        self.q = torch.zeros(self.hw[0] * self.hw[1], rm.n_states, N_ACTIONS,
+                             device=self.device)
+
+    def _cell(self, obs: torch.Tensor) -> torch.Tensor:
+        return obs[..., 0] * self.hw[1] + obs[..., 1]
+
+    @torch.no_grad()
+    def greedy(self, obs: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        return self.q[self._cell(obs), u].argmax(-1)
+
+    def act(self, obs: torch.Tensor, u: torch.Tensor, eps: float,
+            gen: torch.Generator) -> torch.Tensor:
+        """Boltzmann exploration with inverse temperature ``beta`` (the original's)."""
+        del eps
+        logits = self.cfg.beta * self.q[self._cell(obs), u]
+        return torch.multinomial(torch.softmax(logits, -1), 1, generator=gen)[:, 0]
+
+    def observe(self, batch: TensorDict, step: int) -> float | None:
+        """Online QRM update of every RM state's Q-value for each transition."""
+        del step
+        s, s2 = self._cell(batch["observation"]), self._cell(batch["next", "observation"])
+        target = qrm_targets(self.rm, self.q[s2], batch["label"], batch["terminated"],
+                             self.cfg.gamma, self.final_on_done)  # [B, |U|]
+        u = torch.arange(self.rm.n_states, device=self.device).expand_as(target)
+        a = batch["action"][:, None].expand_as(target)
+        cells = s[:, None].expand_as(target)
+        valid = u != self.rm.uA
+        cells, u, a, target = cells[valid], u[valid], a[valid], target[valid]
+        old = self.q[cells, u, a]
+        self.q[cells, u, a] = old + self.cfg.alpha * (target - old)
+        return float((target - old).abs().mean()) if len(old) else None
+
+    def state_dict(self) -> dict:
+        return {"q": self.q.clone()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.q = state["q"].to(self.device)
+
+
+def make_qlearner(cfg: Config, height: int, width: int, rm: TensorRM, final_on_done: bool,
+                  device: torch.device) -> DeepQ | TabularQ:
+    cls = DeepQ if cfg.agent == "deep" else TabularQ
+    return cls(cfg, height, width, rm, final_on_done, device)

@@ -1,0 +1,196 @@
+"""The training run: Algorithm 1 for every agent, team evaluations, files, checkpoints.
+
+``train(cfg)`` is what ``train.py`` calls. One iteration steps each agent's batch of
+isolated envs once (``n_envs`` transitions per agent). Every ``eval_every`` transitions the
+team is evaluated acting together, a metrics row is written, new RMs are saved, and (every
+``checkpoint_minutes``) a checkpoint is taken; ``--resume DIR`` continues from it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import random
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from deeprm.config import Config
+from deeprm.envs.named import get_map
+from deeprm.training import rundir
+from deeprm.training.agent import AgentRun
+from deeprm.training.evaluate import EvalResult, evaluate_team
+from deeprm.training.initial import initial_rms
+
+
+class Run:
+    def __init__(self, cfg: Config, run_dir: Path) -> None:
+        self.cfg, self.dir = cfg, run_dir
+        self.device = torch.device(cfg.device)
+        self.map = get_map(cfg.task)
+        init = initial_rms(cfg, self.map)
+        self.notes, self.global_info = init.notes, init.info
+        if init.global_rm is not None:
+            rundir.write_rm(run_dir / "rms" / "global", "global", init.global_rm)
+        self.agents = [
+            AgentRun(cfg, self.map, i, rm, learn=init.learn, final_on_done=init.final_on_done,
+                     device=self.device, seed=cfg.seed * 1000 + i)
+            for i, rm in enumerate(init.rms)]
+        self.evals, self.written = 0, [0] * len(self.agents)
+        self.losses: list[float] = []
+        self.last: EvalResult | None = None
+
+    @property
+    def step(self) -> int:
+        return self.agents[0].steps
+
+    def iterate(self) -> None:
+        for a in self.agents:
+            loss = a.step()
+            if loss is not None:
+                self.losses.append(loss)
+
+    def evaluate(self) -> dict:
+        cfg = self.cfg
+        self.last = res = evaluate_team(
+            self.map, [a.q for a in self.agents], [a.trm for a in self.agents],
+            episodes=cfg.eval_episodes, max_steps=cfg.eval_max_steps,
+            seed=cfg.seed * 7_777 + self.evals, labelling=cfg.labelling, slip=cfg.slip,
+            device=self.device, record=True)
+        self.evals += 1
+        deep = cfg.agent == "deep"
+        row = {"step": self.step, "team_success": res.team_success,
+               "team_steps": res.team_steps,
+               "rm_states": [a.rm.n_states for a in self.agents],
+               "loss": float(np.mean(self.losses)) if self.losses else None,
+               "epsilon": [round(a.epsilon, 4) for a in self.agents] if deep else None,
+               "replay": [len(a.q.replay) for a in self.agents] if deep else None,
+               "episodes": [a.stats.episodes for a in self.agents],
+               "goal_episodes": [a.stats.goal_episodes for a in self.agents],
+               "inducer_calls": [a.stats.inducer_calls for a in self.agents],
+               "examples": [len(a.examples) for a in self.agents]}
+        self.losses = []
+        self.save_rms()
+        return row
+
+    def save_rms(self) -> None:
+        for i, a in enumerate(self.agents):
+            for k in range(self.written[i], len(a.stats.history)):
+                ev = a.stats.history[k]
+                rundir.write_rm(self.dir / "rms" / f"agent{i + 1}", f"rm{k}-step{ev.step}",
+                                ev.rm)
+            self.written[i] = len(a.stats.history)
+
+    def state_dict(self) -> dict:
+        return {"agents": [a.state_dict() for a in self.agents], "evals": self.evals,
+                "written": self.written, "losses": self.losses,
+                "torch_rng": torch.get_rng_state(), "python_rng": random.getstate(),
+                "numpy_rng": np.random.get_state(), "step": self.step}
+
+    def load_state_dict(self, state: dict) -> None:
+        for a, s in zip(self.agents, state["agents"], strict=True):
+            a.load_state_dict(s)
+        self.evals, self.written, self.losses = state["evals"], state["written"], state["losses"]
+        torch.set_rng_state(state["torch_rng"])
+        random.setstate(state["python_rng"])
+        np.random.set_state(state["numpy_rng"])
+
+
+def _prepare(cfg: Config) -> tuple[Config, Path, bool]:
+    """The config and directory of the run; True when resuming."""
+    if cfg.resume is not None:
+        run_dir = Path(cfg.resume)
+        path = run_dir / "config.json"
+        if not path.exists():
+            raise FileNotFoundError(f"{path}: not a run directory (no config.json)")
+        saved = Config.from_json(path.read_text())
+        # how to show progress and the test-only kill switch come from this command line
+        resumed = dataclasses.replace(saved, progress=cfg.progress,
+                                      debug_kill_at=cfg.debug_kill_at)
+        return resumed, run_dir, True
+    run_dir = cfg.run_dir()
+    if (run_dir / "config.json").exists():
+        if not cfg.overwrite:
+            raise FileExistsError(f"{run_dir} already holds a run: pass --resume {run_dir} to "
+                                  f"continue it, --overwrite to replace it, or another --out")
+        shutil.rmtree(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    rundir.write_atomic(run_dir / "config.json", cfg.to_json())
+    return cfg, run_dir, False
+
+
+def train(cfg: Config) -> Path:
+    """Run (or resume) the training described by ``cfg``; returns the run directory."""
+    cfg.validate()
+    get_map(cfg.task)  # a bad --task fails before anything is written
+    cfg, run_dir, resuming = _prepare(cfg)
+    torch.set_num_threads(cfg.threads)
+    torch.manual_seed(cfg.seed)
+    random.seed(cfg.seed)
+    np.random.seed(cfg.seed)
+    run = Run(cfg, run_dir)
+    metrics, timing = run_dir / "metrics.jsonl", run_dir / "timing.jsonl"
+    if resuming:
+        state = rundir.load_checkpoint(run_dir)
+        run.load_state_dict(state)
+        rundir.truncate_jsonl(metrics, state["step"])
+        rundir.truncate_jsonl(timing, state["step"])
+        print(f"resuming {run_dir} at step {state['step']}")
+    for note in run.notes:
+        print(note)
+    if run.global_info:
+        rundir.write_atomic(run_dir / "global.json", json.dumps(run.global_info, indent=2))
+    t0, last_ckpt = time.perf_counter(), time.perf_counter()
+    start = run.step
+    bar = tqdm(total=cfg.steps, initial=start, unit="step", disable=not cfg.progress,
+               file=sys.stdout, dynamic_ncols=True, mininterval=1.0)
+    next_eval = (run.step // cfg.eval_every + 1) * cfg.eval_every
+    while run.step < cfg.steps:
+        before = run.step
+        run.iterate()
+        bar.update(run.step - before)
+        if run.step >= next_eval or run.step >= cfg.steps:
+            next_eval += cfg.eval_every
+            row = run.evaluate()
+            rundir.append_jsonl(metrics, row)
+            wall = time.perf_counter() - t0
+            rundir.append_jsonl(timing, {
+                "step": run.step, "wall_s": round(wall, 3),
+                "steps_per_s": round((run.step - start) / max(wall, 1e-9), 1),
+                "inducer_seconds": [round(a.stats.inducer_seconds, 3) for a in run.agents]})
+            bar.set_postfix(success=f"{row['team_success']:.2f}",
+                            steps=f"{row['team_steps']:.0f}",
+                            rm="/".join(str(n) for n in row["rm_states"]), refresh=False)
+            if time.perf_counter() - last_ckpt >= 60 * cfg.checkpoint_minutes:
+                rundir.save_checkpoint(run_dir, run.state_dict())
+                last_ckpt = time.perf_counter()
+            if cfg.debug_kill_at and run.step >= cfg.debug_kill_at:
+                import os
+                import signal
+                os.kill(os.getpid(), signal.SIGKILL)  # tests: a crash between checkpoints
+    bar.close()
+    rundir.save_checkpoint(run_dir, run.state_dict())
+    _summary(run, run_dir, time.perf_counter() - t0)
+    return run_dir
+
+
+def _summary(run: Run, run_dir: Path, wall: float) -> None:
+    rows = rundir.read_jsonl(run_dir / "metrics.jsonl")
+    first = next((r["step"] for r in rows if r["team_success"] >= 1.0), None)
+    last = rows[-1] if rows else {}
+    summary = {"steps": run.step, "first_team_success_step": first,
+               "final_team_success": last.get("team_success"),
+               "final_team_steps": last.get("team_steps"),
+               "rm_states": [a.rm.n_states for a in run.agents],
+               "inducer_calls": [a.stats.inducer_calls for a in run.agents],
+               "inducer_seconds": [round(a.stats.inducer_seconds, 3) for a in run.agents],
+               "wall_s_this_session": round(wall, 1), "notes": run.notes}
+    rundir.write_atomic(run_dir / "summary.json", json.dumps(summary, indent=2))
+    print(f"done: {run.step} steps/agent, team success {summary['final_team_success']}, "
+          f"steps to goal {summary['final_team_steps']}, RM states {summary['rm_states']}, "
+          f"first success at step {first}; files in {run_dir}/")

@@ -1,0 +1,69 @@
+"""A run's directory: config, metrics, learnt RMs, checkpoints.
+
+    config.json      the full Config of the run
+    metrics.jsonl    one row per team evaluation (deterministic: same seed, same file)
+    timing.jsonl     wall-clock per evaluation (steps/s, inducer seconds): not deterministic
+    rms/agent{i}/    every RM agent i used, as rm{k}-step{step}.{txt,json,dot}
+    rms/global/      --rm global: the learnt global RM
+    checkpoint.pt    everything needed to continue (written atomically)
+    summary.json     final figures, written at the end
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import torch
+
+from deeprm.rm import RewardMachine, dumps, to_dot
+
+CHECKPOINT = "checkpoint.pt"
+
+
+def write_atomic(path: Path, data: bytes | str) -> None:
+    """Write ``data`` to ``path`` via a temporary file and a rename: never half-written."""
+    tmp = path.with_name(path.name + ".tmp")
+    mode = "wb" if isinstance(data, bytes) else "w"
+    with open(tmp, mode) as f:
+        f.write(data)
+    os.replace(tmp, path)
+
+
+def append_jsonl(path: Path, row: dict) -> None:
+    with open(path, "a") as f:
+        f.write(json.dumps(row, sort_keys=True) + "\n")
+
+
+def read_jsonl(path: Path) -> list[dict]:
+    if not path.exists():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def truncate_jsonl(path: Path, max_step: int) -> None:
+    """Keep the rows with ``step <= max_step`` (rows written after the last checkpoint)."""
+    rows = [r for r in read_jsonl(path) if r["step"] <= max_step]
+    write_atomic(path, "".join(json.dumps(r, sort_keys=True) + "\n" for r in rows))
+
+
+def write_rm(folder: Path, stem: str, rm: RewardMachine) -> None:
+    """``rm`` as text, JSON and DOT under ``folder/stem.*``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    write_atomic(folder / f"{stem}.txt", dumps(rm, "text"))
+    write_atomic(folder / f"{stem}.json", dumps(rm, "json"))
+    write_atomic(folder / f"{stem}.dot", to_dot(rm, name=stem.replace("-", "_")))
+
+
+def save_checkpoint(run_dir: Path, state: dict) -> None:
+    tmp = run_dir / (CHECKPOINT + ".tmp")
+    torch.save(state, tmp)
+    os.replace(tmp, run_dir / CHECKPOINT)
+
+
+def load_checkpoint(run_dir: Path) -> dict:
+    path = run_dir / CHECKPOINT
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no checkpoint to resume from")
+    return torch.load(path, weights_only=False)

@@ -1,0 +1,85 @@
+"""Learning checks (marked slow): teams reach team success, learnt RMs match the paper's.
+
+"Equivalent" for learnt RMs means: on fresh episodes of the agent's isolated env, the learnt
+RM and the paper's hand-made RM classify every trace and every prefix alike (goal or not).
+Minimal RMs learnt from env traces can be smaller than the paper's (see README: in
+ThreeButtons every agent's last event only happens at its goal, so 2 states fit).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from deeprm.config import Config
+from deeprm.envs.isolated_env import IsolatedGridEnv
+from deeprm.envs.named import get_map
+from deeprm.induction.collect import run_episodes
+from deeprm.rm import load
+from deeprm.rm.library import task_rms
+from deeprm.training.run import train
+
+pytestmark = pytest.mark.slow
+
+
+def run(tmp_path: Path, task: str, rm: str, steps: int, **kw) -> list[dict]:
+    cfg = Config(task=task, rm=rm, steps=steps, seed=0, out=tmp_path / f"{task}-{rm}",
+                 eval_every=2000, progress=False, **kw)
+    out = train(cfg)
+    return [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+
+
+def final_rms(run_dir: Path, n: int):
+    out = []
+    for i in range(1, n + 1):
+        files = sorted((run_dir / "rms" / f"agent{i}").glob("rm*-step*.json"),
+                       key=lambda p: int(p.stem.split("-")[0][2:]))
+        out.append(load(files[-1]))
+    return out
+
+
+def env_traces(task: str, agent: int, episodes: int = 300):
+    m = get_map(task)
+    env = IsolatedGridEnv(m, agent, batch_size=64, max_steps=200, labelling="physical", seed=5)
+    gen = torch.Generator().manual_seed(agent)
+    return run_episodes(env, episodes, lambda td: torch.randint(0, 5, (64,), generator=gen))
+
+
+def assert_equivalent_on_env_traces(task: str, learnt, n: int) -> None:
+    paper = task_rms(task, n)[1]
+    for i in range(n):
+        traces = env_traces(task, i)
+        assert traces.goal, "the check needs goal traces"
+        for outcome, t in traces:
+            want = outcome == "goal"
+            assert paper[i].accepts(t) == want  # the paper's RM is right on env traces
+            assert learnt[i].accepts(t) == want, f"agent {i + 1}: {learnt[i]} on {t}"
+
+
+def test_rendezvous_learnt_and_provided_solve_it_none_does_not(tmp_path):
+    learnt = run(tmp_path, "rendezvous", "learnt", 40_000)
+    assert max(r["team_success"] for r in learnt) == 1.0
+    assert learnt[-1]["team_success"] >= 0.9 and learnt[-1]["team_steps"] <= 20
+    assert_equivalent_on_env_traces("rendezvous", final_rms(tmp_path / "rendezvous-learnt", 2),
+                                    2)
+    provided = run(tmp_path, "rendezvous", "provided", 20_000)
+    assert provided[-1]["team_success"] >= 0.9
+    none = run(tmp_path, "rendezvous", "none", 40_000)
+    assert max(r["team_success"] for r in none) == 0.0  # the paper's finding
+
+
+def test_three_buttons_provided_solves_it_and_learnt_rms_are_right(tmp_path):
+    provided = run(tmp_path, "three-buttons", "provided", 40_000)
+    assert max(r["team_success"] for r in provided) == 1.0
+    assert provided[-1]["team_success"] >= 0.9
+    run(tmp_path, "three-buttons", "learnt", 10_000)
+    assert_equivalent_on_env_traces("three-buttons",
+                                    final_rms(tmp_path / "three-buttons-learnt", 3), 3)
+
+
+def test_tabular_agrees_with_deep_on_rendezvous(tmp_path):
+    tab = run(tmp_path, "rendezvous", "provided", 20_000, agent="tabular", n_envs=1)
+    assert tab[-1]["team_success"] >= 0.9 and tab[-1]["team_steps"] <= 25

@@ -1,0 +1,103 @@
+"""train.py end to end: the run directory, determinism, kill -9 and --resume, bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from deeprm.rm import load
+
+ROOT = Path(__file__).resolve().parents[1]
+SHORT = ["--steps", "1600", "--eval-every", "400", "--eval-episodes", "2",
+         "--eval-max-steps", "40", "--learning-starts", "100", "--no-progress"]
+
+
+def train(*args: str, check: bool = True) -> subprocess.CompletedProcess:
+    proc = subprocess.run([sys.executable, str(ROOT / "train.py"), *args], cwd=ROOT,
+                          capture_output=True, text=True, timeout=600)
+    if check and proc.returncode != 0:
+        raise AssertionError(f"train.py failed ({proc.returncode}):\n{proc.stderr[-3000:]}")
+    return proc
+
+
+def rows(run: Path) -> list[dict]:
+    return [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+
+
+@pytest.fixture(scope="module")
+def learnt_run(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("runs") / "a"
+    train("--task", "rendezvous", "--rm", "learnt", "--seed", "0", "--out", str(out), *SHORT,
+          "--eps-start", "0.9")
+    return out
+
+
+def test_run_directory_layout(learnt_run):
+    cfg = json.loads((learnt_run / "config.json").read_text())
+    assert cfg["task"] == "rendezvous" and cfg["rm"] == "learnt" and cfg["steps"] == 1600
+    table = rows(learnt_run)
+    assert [r["step"] for r in table] == [400, 800, 1200, 1600]
+    for r in table:
+        assert {"step", "team_success", "team_steps", "rm_states", "loss"} <= r.keys()
+        assert 0.0 <= r["team_success"] <= 1.0 and 1 <= r["team_steps"] <= 40
+        assert len(r["rm_states"]) == 2
+    assert table[-1]["loss"] is not None
+    for agent in (1, 2):
+        folder = learnt_run / "rms" / f"agent{agent}"
+        stems = sorted({p.stem for p in folder.iterdir()})
+        assert stems[0] == "rm0-step0"
+        for stem in stems:
+            rm = load(folder / f"{stem}.json")
+            assert load(folder / f"{stem}.txt") == rm
+            assert (folder / f"{stem}.dot").read_text().startswith("digraph")
+    assert (learnt_run / "checkpoint.pt").exists()
+    summary = json.loads((learnt_run / "summary.json").read_text())
+    assert summary["steps"] == 1600
+
+
+def test_same_seed_same_metrics(learnt_run, tmp_path):
+    again = tmp_path / "b"
+    train("--task", "rendezvous", "--rm", "learnt", "--seed", "0", "--out", str(again), *SHORT,
+          "--eps-start", "0.9")
+    assert (again / "metrics.jsonl").read_text() == (learnt_run / "metrics.jsonl").read_text()
+    other = tmp_path / "c"
+    train("--task", "rendezvous", "--rm", "learnt", "--seed", "1", "--out", str(other), *SHORT,
+          "--eps-start", "0.9")
+    assert (other / "metrics.jsonl").read_text() != (learnt_run / "metrics.jsonl").read_text()
+
+
+@pytest.mark.parametrize("agent", ["deep", pytest.param("tabular", marks=pytest.mark.slow)])
+def test_kill_and_resume_gives_the_same_result(tmp_path, agent):
+    common = ["--task", "three-buttons", "--rm", "learnt", "--agent", agent, "--seed", "3",
+              *SHORT, "--checkpoint-minutes", "0"]
+    whole = tmp_path / "whole"
+    train(*common, "--out", str(whole))
+    killed = tmp_path / "killed"
+    proc = train(*common, "--out", str(killed), "--debug-kill-at", "1000", check=False)
+    assert proc.returncode == -9  # SIGKILL, mid-run
+    assert [r["step"] for r in rows(killed)] == [400, 800, 1200]
+    train("--resume", str(killed), "--no-progress")
+    assert (killed / "metrics.jsonl").read_text() == (whole / "metrics.jsonl").read_text()
+
+
+def test_bad_input_fails_cleanly(tmp_path):
+    out = tmp_path / "x"
+    proc = train("--task", "no-such-map", "--out", str(out), check=False)
+    assert proc.returncode == 2 and "unknown map 'no-such-map'" in proc.stderr
+    assert not out.exists()  # nothing half-written
+    proc = train("--task", "rendezvous", "--gamma", "1.5", "--out", str(out), check=False)
+    assert proc.returncode == 2 and "--gamma" in proc.stderr and not out.exists()
+    proc = train("--resume", str(tmp_path / "nothing"), check=False)
+    assert proc.returncode == 2 and "no config.json" in proc.stderr
+    proc = train("--task", "rendezvous", "--rm", "magic", check=False)
+    assert proc.returncode != 0 and "magic" in proc.stderr
+
+
+def test_existing_run_is_not_overwritten(learnt_run):
+    proc = train("--task", "rendezvous", "--out", str(learnt_run), check=False)
+    assert proc.returncode == 2 and "--resume" in proc.stderr
+    assert len(rows(learnt_run)) == 4

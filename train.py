@@ -1,0 +1,46 @@
+"""Train a team with reward machines: ``python train.py --task rendezvous --rm learnt``.
+
+    python train.py --task rendezvous --rm learnt --seed 0 --steps 100000 --out DIR
+    python train.py --preset three-buttons --rm provided --agent tabular
+    python train.py --resume DIR          # continue a killed run to the same result
+    python train.py --help                # every option (deeprm/config.py)
+
+``--preset NAME`` (first) picks a named Config from ``deeprm.config.PRESETS``
+(``three-buttons``, ``rendezvous``, ``rendezvous-10``, larger generated maps, ``demo``);
+the other flags override its fields. ``--steps`` counts env transitions per agent.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import tyro
+
+from deeprm.config import PRESETS, Config
+
+
+def parse(argv: list[str]) -> Config:
+    """Config from the command line: an optional ``--preset NAME``, then tyro flags."""
+    args, base = list(argv), Config()
+    if "--preset" in args:
+        k = args.index("--preset")
+        if k + 1 >= len(args) or args[k + 1] not in PRESETS:
+            raise SystemExit(f"--preset needs one of: {', '.join(PRESETS)}")
+        base = PRESETS[args[k + 1]]
+        del args[k:k + 2]
+    return tyro.cli(Config, default=base, args=args, description=__doc__)
+
+
+def main(cfg: Config) -> int:
+    from deeprm.training.run import train
+
+    try:
+        train(cfg)
+    except (ValueError, FileExistsError, FileNotFoundError) as err:
+        print(f"train.py: error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(parse(sys.argv[1:])))
