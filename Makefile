@@ -4,7 +4,7 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: demo tour test test-slow lint bench bench-learning venv clean
+.PHONY: demo tour test test-slow lint bench bench-learning reproduce venv clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -36,6 +36,11 @@ bench: venv
 
 bench-learning: venv
 	$(BIN)/python benchmarks/learning.py
+
+# The paper's Figs. 4 and 6, RM drawings and runs/bench/results.md (32 runs, long on 2 cores;
+# resumable: run it again to continue a killed sweep).
+reproduce: venv
+	$(BIN)/python -m deeprm.experiments paper
 
 clean:
 	rm -rf $(VENV) *.egg-info

@@ -3,6 +3,7 @@
     python benchmarks/learning.py                      # both paper tasks, 3 modes, 5 seeds
     python benchmarks/learning.py --tasks rendezvous --modes learnt --seeds 0 1 --jobs 2
     python benchmarks/learning.py --report runs/bench  # re-print the table of finished runs
+    python benchmarks/learning.py --set qnet=per-state --tag per-state   # a design variant
 
 Per (task, mode): how many seeds reached team success 1.0; median env steps (per agent)
 and wall-clock to the first evaluation with team success 1.0; median final greedy steps to
@@ -28,15 +29,33 @@ STEPS = {"rendezvous": 40_000, "three-buttons": 50_000}
 OPTIMUM = {"rendezvous": 16, "three-buttons": 17, "rendezvous-10": 21}
 
 
-def one(args: tuple[str, str, int, int, str, str]) -> str:
-    task, mode, seed, steps, agent, out = args
-    run_dir = Path(out) / f"{task}-{mode}-{agent}-s{seed}"
+def run_name(task: str, mode: str, agent: str, seed: int, tag: str = "") -> str:
+    return f"{task}-{mode}-{agent}{'-' + tag if tag else ''}-s{seed}"
+
+
+def parse_sets(items: list[str]) -> dict:
+    """``key=value`` overrides of Config fields, typed like the field's default."""
+    defaults, out = Config(), {}
+    for item in items:
+        key, _, value = item.partition("=")
+        key = key.replace("-", "_")
+        if not hasattr(defaults, key):
+            raise SystemExit(f"--set: Config has no field {key!r}")
+        kind = type(getattr(defaults, key))
+        out[key] = value.lower() in ("1", "true", "yes") if kind is bool else kind(value)
+    return out
+
+
+def one(args: tuple) -> str:
+    task, mode, seed, steps, agent, out, tag, sets = args
+    run_dir = Path(out) / run_name(task, mode, agent, seed, tag)
     if (run_dir / "summary.json").exists():
         return str(run_dir)
     from deeprm.training.run import train
 
     cfg = Config(task=task, rm=mode, agent=agent, seed=seed, steps=steps, out=run_dir,
-                 progress=False, eval_every=2_000, n_envs=1 if agent == "tabular" else 4)
+                 progress=False, eval_every=2_000, n_envs=1 if agent == "tabular" else 4,
+                 **sets)
     resume = (run_dir / "checkpoint.pt").exists()
     train(Config(resume=run_dir, progress=False) if resume else cfg)
     return str(run_dir)
@@ -71,7 +90,8 @@ def summarise(run_dirs: list[Path]) -> dict:
             "steps_per_s": med(rates) if rates else None}
 
 
-def table(out: Path, tasks: list[str], modes: list[str], seeds: list[int], agent: str) -> str:
+def table(out: Path, tasks: list[str], modes: list[str], seeds: list[int], agent: str,
+          tag: str = "") -> str:
     lines = ["| task | RM | solved | env steps to success 1.0 | wall-clock to it | final "
              "steps to goal (optimum) | inducer calls / s | train steps/s |",
              "|---|---|---|---|---|---|---|---|"]
@@ -81,13 +101,14 @@ def table(out: Path, tasks: list[str], modes: list[str], seeds: list[int], agent
 
     for task in tasks:
         for mode in modes:
-            dirs = [out / f"{task}-{mode}-{agent}-s{s}" for s in seeds]
+            dirs = [out / run_name(task, mode, agent, s, tag) for s in seeds]
             dirs = [d for d in dirs if (d / "metrics.jsonl").exists()]
             if not dirs:
                 continue
             s = summarise(dirs)
             lines.append(
-                f"| {task} | {mode} | {s['solved']}/{s['runs']} | {f(s['first_step'], ',.0f')} "
+                f"| {task} | {mode}{' ' + tag if tag else ''} | {s['solved']}/{s['runs']} "
+                f"| {f(s['first_step'], ',.0f')} "
                 f"| {f(s['first_wall'], '.0f')} s | {f(s['final_steps'], '.1f')} "
                 f"({OPTIMUM.get(task, '?')}) | {f(s['inducer_calls'], '.0f')} / "
                 f"{f(s['inducer_s'], '.2f')} | {f(s['steps_per_s'], ',.0f')} |")
@@ -104,14 +125,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", type=Path, default=Path("runs/bench"))
     ap.add_argument("--report", type=Path, default=None, help="only print the table")
+    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="Config overrides for every run (e.g. qnet=per-state)")
+    ap.add_argument("--tag", default="", help="run-name suffix for a variant")
     a = ap.parse_args(argv)
     if a.report is None:
-        jobs = [(t, m, s, a.steps or STEPS.get(t, 100_000), a.agent, str(a.out))
+        sets = parse_sets(a.set)
+        jobs = [(t, m, s, a.steps or STEPS.get(t, 100_000), a.agent, str(a.out), a.tag, sets)
                 for t in a.tasks for m in a.modes for s in a.seeds]
         with ProcessPoolExecutor(a.jobs) as pool:
             for k, done in enumerate(pool.map(one, jobs), 1):
                 print(f"[{k}/{len(jobs)}] {done}", flush=True)
-    print(table(a.report or a.out, a.tasks, a.modes, a.seeds, a.agent))
+    print(table(a.report or a.out, a.tasks, a.modes, a.seeds, a.agent, a.tag))
     return 0
 
 

@@ -66,6 +66,10 @@ class Config:
     """Transitions per agent over which epsilon decays linearly."""
     double: bool = False
     """Double DQN targets."""
+    teammate_coins: bool = True
+    """Relabel replayed transitions with the simulated teammates' coin whatever the hidden
+    progress (deeprm/envs/teammates.py; beyond the paper, which relabels with the observed
+    label: --no-teammate-coins)."""
     warm_start: bool = False
     """On an RM change keep the torso and the heads of surviving states (beyond the paper,
     which resets the Q-functions)."""
@@ -91,6 +95,9 @@ class Config:
     """Wall-clock minutes between checkpoints (taken at evaluation points; 0: every one)."""
     threads: int = 1
     progress: bool = True
+    rerun: Literal["save", "spawn", "off"] = "save"
+    """Rerun recording of metrics, RMs and evaluation episodes: save: <out>/recording.rrd;
+    spawn: also stream it to a rerun viewer; off: none (deeprm/recording.py)."""
     overwrite: bool = False
     """Replace an existing run in the --out directory."""
     debug_kill_at: int = 0

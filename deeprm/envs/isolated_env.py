@@ -3,7 +3,9 @@
 Keys: ``observation`` (``[B, 2]`` row/col, or ``[B, H+W]`` one-hots; see ``base_env``),
 ``action`` ``[B]`` (up, right,
 down, left, none), ``label`` ``[B]`` (bitmask over ``env.propositions``, the agent's local
-propositions), ``subtask_done`` ``[B, 1]``, ``reward`` ``[B, 1]`` (1 when the agent's own
+propositions), ``cf_label`` ``[B]`` (the label with the simulated teammates' events as
+they would come whatever the hidden progress: ``deeprm.envs.teammates``), ``subtask_done``
+``[B, 1]``, ``reward`` ``[B, 1]`` (1 when the agent's own
 sub-task is done: the environment's reward; QRM uses the RM's reward instead), ``state``
 ``[B]`` (the compiled state index: the agent's cell and progress flags, see
 ``deeprm.envs.compiled``; ``env.decode(state)`` gives cells and flags, named by
@@ -16,11 +18,12 @@ from __future__ import annotations
 
 import torch
 from tensordict import TensorDictBase
-from torchrl.data import Bounded, Categorical, Composite
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
 
 from deeprm.envs.base_env import GridEnvBase
 from deeprm.envs.compiled import CompiledIsolated
 from deeprm.envs.layout import GridMap
+from deeprm.envs.teammates import TeammateEvents
 
 
 class IsolatedGridEnv(GridEnvBase):
@@ -31,6 +34,7 @@ class IsolatedGridEnv(GridEnvBase):
         self.agent = int(agent)
         self.flag_names: tuple[str, ...] = self.reference.flag_names
         self.compiled = CompiledIsolated(self.reference)
+        self.teammates = TeammateEvents(self.reference)
         c = self.compiled
         cell_of_state = c.cell(torch.arange(c.n_states, device=self.device))
         self._obs_of_state = self._obs_of_cell[cell_of_state]
@@ -40,6 +44,7 @@ class IsolatedGridEnv(GridEnvBase):
             **obs,
             state=Bounded(0, c.n_states - 1, b, dtype=torch.long, device=dev),
             subtask_done=Categorical(2, (*b, 1), dtype=torch.bool, device=dev),
+            cf_label=Unbounded((*b,), dtype=torch.long, device=dev),
             **self._common_state_specs(), shape=b, device=dev,
         )
         self.action_spec, self.reward_spec = act, rew
@@ -49,10 +54,11 @@ class IsolatedGridEnv(GridEnvBase):
         """State index ``[B]`` -> agent cell ``[B, 1]`` and progress flags ``[B, F]``."""
         return self.compiled.decode(state)
 
-    def _out(self, state, step_count, label, terminated) -> dict:
+    def _out(self, state, step_count, label, terminated, cf_label=None) -> dict:
         return {
             "observation": self._obs_of_state.index_select(0, state),
             "state": state, "step_count": step_count, "label": label,
+            "cf_label": label if cf_label is None else cf_label,
             "subtask_done": terminated, **self._done_entries(terminated, step_count),
         }
 
@@ -75,6 +81,9 @@ class IsolatedGridEnv(GridEnvBase):
         u = self._uniforms(2, self.batch_size[0])
         state, label, done = self.compiled.step(tensordict["state"], tensordict["action"],
                                                 u[0], u[1])
-        out = self._out(state, tensordict["step_count"] + 1, label, done[:, None])
+        c = self.compiled
+        cf = self.teammates.counterfactual(label, c.cell(tensordict["state"]), c.cell(state),
+                                           u[1] < c.sync_prob)
+        out = self._out(state, tensordict["step_count"] + 1, label, done[:, None], cf)
         out["reward"] = out["terminated"].to(torch.float32)
         return self._td(out)

@@ -102,7 +102,8 @@ class AgentRun:
         u_next, _ = self.trm.step(self.u, label)
         if self.final_on_done:
             u_next = torch.where(term, torch.full_like(u_next, self.trm.uA), u_next)
-        batch = TensorDict({"observation": obs, "action": td["action"], "label": label,
+        relabel = nxt["cf_label"] if self.cfg.teammate_coins else label
+        batch = TensorDict({"observation": obs, "action": td["action"], "label": relabel,
                             "terminated": term, "next": {"observation": nxt["observation"]}},
                            batch_size=[b])
         self.steps += b

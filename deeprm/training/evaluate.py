@@ -13,10 +13,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import torch
+from tensordict import TensorDictBase
 
 from deeprm.envs.layout import GridMap
 from deeprm.envs.team_env import TeamGridEnv
-from deeprm.rm.tensor import TensorRM
+from deeprm.rm.tensor import TensorRM, bits_to_label
 
 NONE_ACTION = 4
 
@@ -29,6 +30,9 @@ class EvalResult:
     steps: list[int]
     positions: list[list[list[int]]] | None = None  # first episode: [t][agent] = (row, col)
     rm_states: list[list[int]] | None = None  # first episode: [t][agent] = u index
+    flags: list[list[bool]] | None = None  # first episode: [t] = the team env's flags
+    labels: list[list[str]] | None = None  # first episode: [t] = team label (t=0: empty)
+    flag_names: tuple[str, ...] = ()
 
 
 @torch.no_grad()
@@ -48,10 +52,16 @@ def evaluate_team(gridmap: GridMap, learners: Sequence, rms: Sequence[TensorRM],
                      for v in views], 1)
     done = torch.zeros(episodes, dtype=torch.bool, device=device)
     steps = torch.full((episodes,), max_steps, dtype=torch.long, device=device)
-    positions, states = [], []
-    if record:
-        positions.append(td["agents", "observation"][0].tolist())
+    positions, states, flags, labels = [], [], [], []
+
+    def keep(t: TensorDictBase, lab: list[str]) -> None:
+        positions.append(t["agents", "observation"][0].tolist())
         states.append(u[0].tolist())
+        flags.append(t["flags"][0].tolist())
+        labels.append(lab)
+
+    if record:
+        keep(td, [])
     for t in range(1, max_steps + 1):
         obs = td["agents", "observation"]
         actions = torch.stack([learners[i].greedy(obs[:, i], u[:, i]) for i in range(n)], 1)
@@ -64,13 +74,14 @@ def evaluate_team(gridmap: GridMap, learners: Sequence, rms: Sequence[TensorRM],
         finished = nxt["terminated"].reshape(-1) & ~done
         steps = torch.where(finished, torch.full_like(steps, t), steps)
         done |= finished
-        if record and not bool(done[0]) or record and bool(finished[0]):
-            positions.append(nxt["agents", "observation"][0].tolist())
-            states.append(u[0].tolist())
+        if record and (not bool(done[0]) or bool(finished[0])):
+            keep(nxt, sorted(bits_to_label(int(label[0]), team)))
         if bool(done.all()):
             break
         td = nxt
     succ = done.tolist()
+    if not record:
+        return EvalResult(float(done.float().mean()), float(steps.float().mean()), succ,
+                          steps.tolist())
     return EvalResult(float(done.float().mean()), float(steps.float().mean()), succ,
-                      steps.tolist(), positions if record else None,
-                      states if record else None)
+                      steps.tolist(), positions, states, flags, labels, tuple(env.flag_names))

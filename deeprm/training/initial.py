@@ -20,8 +20,8 @@ from deeprm.envs.grid import N_ACTIONS
 from deeprm.envs.layout import GridMap
 from deeprm.envs.team_env import TeamGridEnv
 from deeprm.induction.collect import run_episodes
-from deeprm.induction.global_rm import learn_global
-from deeprm.rm import RewardMachine
+from deeprm.induction.inducer import Inducer
+from deeprm.rm import RewardMachine, RMError, project
 from deeprm.rm.library import task_rms
 from deeprm.tasks import local_propositions
 
@@ -67,12 +67,22 @@ def _global(cfg: Config, gridmap: GridMap, props: list[tuple[str, ...]],
                 f"episodes, so no global RM can be learnt; the agents keep trivial RMs "
                 f"(never rewarded)")
         return InitialRMs(trivial, notes=[note], info=info)
-    g, local, result = learn_global(traces, props, propositions=traces.propositions,
-                                    timeout=cfg.induction_timeout, max_states=64)
+    result = Inducer(traces.propositions, timeout=cfg.induction_timeout,
+                     max_states=64).learn(traces)
     info |= {"inducer_seconds": result.seconds, "inducer_status": result.status}
+    g = result.rm
     if g is None:
         note = f"--rm global: {result.message}; the agents keep trivial RMs"
         return InitialRMs(trivial, notes=[note], info=info)
-    note = (f"--rm global: learnt a {g.n_states}-state global RM from {len(traces.goal)} "
-            f"team goal traces in {result.seconds:.1f} s, projected onto each agent")
-    return InitialRMs(local, global_rm=g, notes=[note], info=info)
+    info["global_states"] = g.n_states
+    learnt = (f"--rm global: learnt a {g.n_states}-state global RM from {len(traces.goal)} "
+              f"team goal traces in {result.seconds:.1f} s")
+    try:
+        local = [project(g, p) for p in props]
+    except RMError as err:  # e.g. a projection whose u0 is uA, or a non-event RM
+        info["projection_error"] = str(err)
+        return InitialRMs(trivial, global_rm=g, info=info, notes=[
+            f"{learnt}, which cannot be projected onto the agents ({err}); they keep "
+            f"trivial RMs"])
+    return InitialRMs(local, global_rm=g, notes=[f"{learnt}, projected onto each agent"],
+                      info=info)

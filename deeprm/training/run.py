@@ -22,6 +22,8 @@ from tqdm import tqdm
 
 from deeprm.config import Config
 from deeprm.envs.named import get_map
+from deeprm.recording import Recorder, metric_values
+from deeprm.rm.io_json import to_dict
 from deeprm.training import rundir
 from deeprm.training.agent import AgentRun
 from deeprm.training.evaluate import EvalResult, evaluate_team
@@ -44,6 +46,7 @@ class Run:
         self.evals, self.written = 0, [0] * len(self.agents)
         self.losses: list[float] = []
         self.last: EvalResult | None = None
+        self.recorder = Recorder(run_dir, "off")  # train() sets the run's
 
     @property
     def step(self) -> int:
@@ -76,7 +79,18 @@ class Run:
                "examples": [len(a.examples) for a in self.agents]}
         self.losses = []
         self.save_rms()
+        self.save_episode(res)
         return row
+
+    def save_episode(self, res: EvalResult) -> None:
+        """``last_eval.json``: the first episode of this evaluation, for playback."""
+        episode = {"step": self.step, "task": self.cfg.task, "success": res.successes[0],
+                   "steps": res.steps[0], "positions": res.positions,
+                   "rm_states": res.rm_states, "flags": res.flags,
+                   "flag_names": list(res.flag_names), "labels": res.labels,
+                   "rms": [to_dict(a.rm) for a in self.agents]}
+        rundir.write_atomic(self.dir / "last_eval.json", json.dumps(episode))
+        self.recorder.log_episode(self.step, self.map, episode)
 
     def save_rms(self) -> None:
         for i, a in enumerate(self.agents):
@@ -84,6 +98,7 @@ class Run:
                 ev = a.stats.history[k]
                 rundir.write_rm(self.dir / "rms" / f"agent{i + 1}", f"rm{k}-step{ev.step}",
                                 ev.rm)
+                self.recorder.log_rm(i, ev.rm, ev.step)
             self.written[i] = len(a.stats.history)
 
     def state_dict(self) -> dict:
@@ -109,8 +124,8 @@ def _prepare(cfg: Config) -> tuple[Config, Path, bool]:
         if not path.exists():
             raise FileNotFoundError(f"{path}: not a run directory (no config.json)")
         saved = Config.from_json(path.read_text())
-        # how to show progress and the test-only kill switch come from this command line
-        resumed = dataclasses.replace(saved, progress=cfg.progress,
+        # progress, recording and the test-only kill switch come from this command line
+        resumed = dataclasses.replace(saved, progress=cfg.progress, rerun=cfg.rerun,
                                       debug_kill_at=cfg.debug_kill_at)
         return resumed, run_dir, True
     run_dir = cfg.run_dir()
@@ -141,6 +156,13 @@ def train(cfg: Config) -> Path:
         rundir.truncate_jsonl(metrics, state["step"])
         rundir.truncate_jsonl(timing, state["step"])
         print(f"resuming {run_dir} at step {state['step']}")
+    # a resumed run records to a new file, starting with the RMs in force at the checkpoint
+    run.recorder = rec = Recorder(run_dir, cfg.rerun, name=f"recording-resumed-{run.step}.rrd"
+                                  if resuming else "recording.rrd")
+    for i, a in enumerate(run.agents if resuming else []):
+        if run.written[i]:
+            ev = a.stats.history[run.written[i] - 1]
+            rec.log_rm(i, ev.rm, ev.step)
     for note in run.notes:
         print(note)
     if run.global_info:
@@ -158,6 +180,7 @@ def train(cfg: Config) -> Path:
             next_eval += cfg.eval_every
             row = run.evaluate()
             rundir.append_jsonl(metrics, row)
+            rec.log_scalars(row["step"], metric_values(row))
             wall = time.perf_counter() - t0
             rundir.append_jsonl(timing, {
                 "step": run.step, "wall_s": round(wall, 3),
@@ -175,6 +198,7 @@ def train(cfg: Config) -> Path:
                 os.kill(os.getpid(), signal.SIGKILL)  # tests: a crash between checkpoints
     bar.close()
     rundir.save_checkpoint(run_dir, run.state_dict())
+    rec.close()
     _summary(run, run_dir, time.perf_counter() - t0)
     return run_dir
 

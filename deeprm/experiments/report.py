@@ -1,0 +1,109 @@
+"""Figures of finished (or unfinished) run directories, for the markdown tables.
+
+Wall-clock comes from ``timing.jsonl``, whose ``wall_s`` restarts at 0 in a resumed session:
+:func:`cumulative_wall` adds the sessions up (the work lost after the last checkpoint of a
+killed session is not counted). Optima are the structured oracle's (exact on every map; the
+tests of ``deeprm.envs.oracle`` check it against joint BFS where that runs).
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+from collections.abc import Sequence
+from functools import cache
+from pathlib import Path
+
+
+def read_jsonl(path: Path) -> list[dict]:
+    if not path.exists():
+        return []
+    return [json.loads(x) for x in path.read_text().splitlines() if x.strip()]
+
+
+def cumulative_wall(timing: Sequence[dict]) -> dict[int, float]:
+    """``step -> wall-clock seconds since the run started``, summing resumed sessions."""
+    out, offset, last = {}, 0.0, 0.0
+    for row in timing:
+        if row["wall_s"] < last:  # a new session started from 0
+            offset += last
+        last = row["wall_s"]
+        out[row["step"]] = offset + row["wall_s"]
+    return out
+
+
+@cache
+def optimum(task: str) -> int | None:
+    """Fewest team steps to the goal on ``task``'s map (None if it cannot be computed)."""
+    from deeprm.envs.named import get_map
+    from deeprm.envs.oracle import structured
+
+    try:
+        return structured(get_map(task))
+    except Exception:
+        return None
+
+
+def run_stats(run_dir: Path) -> dict | None:
+    """What the tables need from one run directory (None without metrics)."""
+    rows = read_jsonl(run_dir / "metrics.jsonl")
+    if not rows:
+        return None
+    wall = cumulative_wall(read_jsonl(run_dir / "timing.jsonl"))
+    first = next((r["step"] for r in rows if r["team_success"] >= 1.0), None)
+    last, total = rows[-1], wall.get(rows[-1]["step"])
+    summary = run_dir / "summary.json"
+    inducer_s = (json.loads(summary.read_text()).get("inducer_seconds") if summary.exists()
+                 else None)
+    timing = read_jsonl(run_dir / "timing.jsonl")
+    if inducer_s is None and timing:
+        inducer_s = timing[-1]["inducer_seconds"]
+    return {"finished": summary.exists(), "step": last["step"],
+            "first_step": first, "first_wall": wall.get(first) if first is not None else None,
+            "final_success": last["team_success"], "final_steps": last["team_steps"],
+            "rm_states": last["rm_states"], "inducer_calls": sum(last["inducer_calls"]),
+            "inducer_s": sum(inducer_s or []), "wall_s": total,
+            "steps_per_s": last["step"] / total if total else None}
+
+
+def failure(run_dir: Path) -> str | None:
+    """The error that ended an unfinished run without metrics (its train.log's last line)."""
+    log = run_dir / "train.log"
+    if (run_dir / "metrics.jsonl").exists() or not log.exists():
+        return None
+    lines = [x for x in log.read_text().splitlines() if x.strip()]
+    return lines[-1].strip() if lines else "no metrics"
+
+
+def _med(xs: list) -> float | None:
+    xs = [x for x in xs if x is not None]
+    return statistics.median(xs) if xs else None
+
+
+def group_stats(run_dirs: Sequence[Path]) -> dict | None:
+    """Medians over the runs of one (task, mode); None when none has metrics."""
+    stats = [s for s in (run_stats(d) for d in run_dirs) if s is not None]
+    if not stats:
+        return None
+    n_agents = len(stats[0]["rm_states"])
+    return {
+        "runs": len(stats), "finished": sum(s["finished"] for s in stats),
+        "solved": sum(s["first_step"] is not None for s in stats),
+        "first_step": _med([s["first_step"] for s in stats]),
+        "first_wall": _med([s["first_wall"] for s in stats]),
+        "final_success": statistics.mean(s["final_success"] for s in stats),
+        "final_steps": _med([s["final_steps"] for s in stats]),
+        "rm_states": [_med([s["rm_states"][i] for s in stats]) for i in range(n_agents)],
+        "inducer_calls": _med([s["inducer_calls"] for s in stats]),
+        "inducer_s": _med([s["inducer_s"] for s in stats]),
+        "steps_per_s": _med([s["steps_per_s"] for s in stats]),
+        "wall_s": sum(s["wall_s"] or 0.0 for s in stats),
+    }
+
+
+def fmt(x: float | None, spec: str, unit: str = "") -> str:
+    return "-" if x is None else format(x, spec) + unit
+
+
+def states(xs: list[float | None]) -> str:
+    return "/".join(fmt(x, "g") for x in xs)

@@ -1,0 +1,120 @@
+"""Scaling: larger generated maps and teams, the same training.
+
+    python -m deeprm.experiments scale                        # 6 maps x 3 modes, seed 0
+    python -m deeprm.experiments scale --maps rendezvous-25x4 --modes learnt --steps 100000
+    python -m deeprm.experiments scale --table-only           # scale.md of what exists
+
+Each map uses ``deeprm.config.PRESETS[name]`` where one exists. Otherwise (e.g.
+``rendezvous-25x2``) the budget is scaled to the map, as the presets do: steps = 100,000 per
+100 cells (for 25x25 rendezvous the 4-agent preset's 500,000 less for fewer agents: 300,000
+for 2 agents), episode and evaluation cap 4 x cells (at most 5,000, at least 1,000), and
+epsilon decays over 40% of the steps. ``--steps`` replaces the budget and scales ``eps_decay``
+by the same factor. Writes ``{out}/scale.md``: env steps and wall-clock to team success,
+final steps to goal against the structured oracle's optimum, inducer seconds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from pathlib import Path
+
+from deeprm.config import PRESETS, Config
+from deeprm.experiments import report
+from deeprm.experiments.runner import Job, add_common_args, parse_overrides, run_grid
+
+MAPS = ["three-buttons", "three-buttons-25", "three-buttons-50", "rendezvous-25x2",
+        "rendezvous-25x4", "rendezvous-25x10"]
+MODES = ("learnt", "provided", "none")
+RUN_FIELDS = ("task", "rm", "agent", "seed", "out", "resume", "progress", "overwrite")
+BUDGETS = {"rendezvous-25x2": 300_000}
+
+
+def base_config(name: str) -> Config:
+    """The preset of ``name``, or a Config with a budget scaled to the map (module doc)."""
+    if name in PRESETS:
+        return PRESETS[name]
+    from deeprm.envs.named import get_map
+
+    m = get_map(name)
+    cells = m.height * m.width
+    if cells <= 100:
+        return Config(task=name)
+    steps = BUDGETS.get(name, round(1_000 * cells, -4))
+    cap = min(5_000, max(1_000, 4 * cells))
+    return Config(task=name, steps=steps, max_steps=cap, eval_max_steps=cap,
+                  eps_decay=int(0.4 * steps))
+
+
+def scale_overrides(name: str, steps: int | None = None) -> dict:
+    """Config fields of ``name``'s base config that differ from the defaults."""
+    cfg, default = base_config(name), Config()
+    if steps is not None:
+        cfg = dataclasses.replace(cfg, steps=steps,
+                                  eps_decay=max(1, round(cfg.eps_decay * steps / cfg.steps)))
+    return {f.name: getattr(cfg, f.name) for f in dataclasses.fields(Config)
+            if f.name not in RUN_FIELDS and getattr(cfg, f.name) != getattr(default, f.name)}
+
+
+def scale_jobs(maps: list[str], modes: list[str], seeds: list[int], steps: int | None = None,
+               overrides: dict | None = None) -> list[Job]:
+    return [Job(name, mode, seed, overrides={**scale_overrides(name, steps), **(overrides or {})})
+            for name in maps for mode in modes for seed in seeds]
+
+
+def scale_table(out: Path, maps: list[str], modes: list[str], seeds: list[int]) -> str:
+    from deeprm.envs.named import get_map
+
+    lines = ["# Scaling: results", "",
+             f"Seeds {seeds}; medians over seeds; optimum: structured oracle (exact).", "",
+             "| map | size | agents | RM | budget | seeds solved | env steps to success 1.0 "
+             "| wall-clock to it | final steps to goal (optimum) | RM states | inducer s "
+             "| train steps/s |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for name in maps:
+        m = get_map(name)
+        for mode in modes:
+            dirs = [Job(name, mode, s).run_dir(out) for s in seeds]
+            s = report.group_stats([d for d in dirs if (d / "metrics.jsonl").exists()])
+            if s is None:
+                continue
+            f = report.fmt
+            lines.append(
+                f"| {name} | {m.height}x{m.width} | {m.n_agents} | {mode} "
+                f"| {f(_budget(dirs), ',')} | {s['solved']}/{s['runs']} "
+                f"| {f(s['first_step'], ',.0f')} | {f(s['first_wall'], '.0f', ' s')} "
+                f"| {f(s['final_steps'], '.1f')} ({report.optimum(name) or '?'}) "
+                f"| {report.states(s['rm_states'])} | {f(s['inducer_s'], '.2f')} "
+                f"| {f(s['steps_per_s'], ',.0f')} |")
+    return "\n".join(lines) + "\n"
+
+
+def _budget(dirs: list[Path]) -> int | None:
+    import json
+
+    for d in dirs:
+        if (d / "config.json").exists():
+            return json.loads((d / "config.json").read_text())["steps"]
+    return None
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    ap = sub.add_parser("scale", help="larger maps and teams: steps and time to success",
+                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_common_args(ap, "runs/scale")
+    ap.add_argument("--maps", nargs="+", default=MAPS)
+    ap.add_argument("--modes", nargs="+", default=list(MODES),
+                    choices=["learnt", "provided", "none", "global"])
+    ap.add_argument("--table-only", action="store_true", help="only write scale.md")
+    ap.set_defaults(func=main)
+
+
+def main(a: argparse.Namespace) -> int:
+    seeds = a.seeds if a.seeds is not None else [0]
+    out = Path(a.out)
+    if not a.table_only:
+        run_grid(scale_jobs(a.maps, a.modes, seeds, a.steps, parse_overrides(a.set)), out,
+                 a.backend, a.jobs)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "scale.md").write_text(scale_table(out, a.maps, a.modes, seeds))
+    print(f"wrote {out / 'scale.md'}")
+    return 0
