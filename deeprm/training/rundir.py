@@ -5,6 +5,9 @@
     timing.jsonl     wall-clock per evaluation (steps/s, inducer seconds): not deterministic
     rms/agent{i}/    every RM agent i used, as rm{k}-step{step}.{txt,json,dot}
     rms/global/      --rm global: the learnt global RM
+    last_eval.json   the latest evaluation's first episode (positions, RM states, labels)
+    recording.rrd    the Rerun recording (deeprm/recording.py; resumed runs add
+                     recording-resumed-<step>.rrd)
     checkpoint.pt    everything needed to continue (written atomically)
     summary.json     final figures, written at the end
 """
