@@ -49,7 +49,9 @@ class Config:
     slip: float = 0.02
 
     # deep Q-learning
-    qnet: Literal["heads", "per-state"] = "heads"
+    qnet: Literal["heads", "per-state"] = "per-state"
+    """per-state: one small net per RM state, stacked (default: faster to team success in
+    benchmarks/learning.py); heads: a shared torso with one linear head per RM state."""
     hidden: int = 64
     embed: int = 32
     lr: float = 1e-3

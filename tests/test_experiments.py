@@ -44,6 +44,7 @@ def test_local_backend_runs_then_skips(tmp_path):
     assert other[0].status == "skipped" and "steps=800" in other[0].note
 
 
+@pytest.mark.slow  # a SIGKILLed subprocess run, then resumed (train.py's own test is fast)
 def test_killed_run_is_resumed_and_unstarted_restarted(tmp_path):
     overrides = {**TINY, "steps": 1200}
     killed = tmp_path / "rendezvous-provided-deep-s1"
@@ -81,6 +82,7 @@ def test_failed_runs_are_reported_not_raised(tmp_path):
 
 @pytest.mark.skipif(importlib.util.find_spec("ray") is None,
                     reason="ray is not installed (pip install 'deeprm[ray]')")
+@pytest.mark.slow  # starts a local Ray cluster
 def test_ray_backend(tmp_path):
     jobs = [Job("three-buttons", "provided", 0, overrides=TINY)]
     res = run_grid(jobs, tmp_path, "ray", n_jobs=1, echo=lambda s: None)

@@ -158,6 +158,7 @@ def test_training_run_records(tmp_path):
     assert not list(off.glob("*.rrd"))
 
 
+@pytest.mark.slow  # a killed run, then resumed
 def test_resumed_run_records_to_a_new_file(tmp_path):
     out = tmp_path / "run"
     proc = train(*TINY, "--out", str(out), "--checkpoint-minutes", "0", "--debug-kill-at", "200",
