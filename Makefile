@@ -37,7 +37,7 @@ bench: venv
 bench-learning: venv
 	$(BIN)/python benchmarks/learning.py
 
-# The paper's Figs. 4 and 6, RM drawings and runs/bench/results.md (32 runs, long on 2 cores;
+# The paper's Figs. 4 and 6, RM drawings and runs/paper/results.md (32 runs, long on 2 cores;
 # resumable: run it again to continue a killed sweep).
 reproduce: venv
 	$(BIN)/python -m deeprm.experiments paper

@@ -123,7 +123,7 @@ def results_table(out: Path, tasks: list[str], modes: list[str], seeds: list[int
 def add_parser(sub: argparse._SubParsersAction) -> None:
     ap = sub.add_parser("paper", help="the paper's Figs. 4 and 6 and a results table",
                         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_common_args(ap, "runs/bench")
+    add_common_args(ap, "runs/paper")
     ap.add_argument("--tasks", nargs="+", default=list(TASKS), choices=list(TASKS))
     ap.add_argument("--modes", nargs="+", default=list(MODES), choices=list(MODES))
     ap.add_argument("--no-global", action="store_true", help="skip the global-RM attempt")
