@@ -159,9 +159,12 @@ PRESETS: dict[str, Config] = {
                                eval_max_steps=2_500, eps_decay=200_000),
     "three-buttons-50": Config(task="three-buttons-50", steps=2_000_000, max_steps=5_000,
                                eval_max_steps=5_000, eps_decay=800_000, n_envs=64),
-    "rendezvous-25x4": Config(task="rendezvous-25x4", steps=500_000, max_steps=2_500,
-                              eval_max_steps=2_500, eps_decay=200_000),
-    "rendezvous-25x10": Config(task="rendezvous-25x10", steps=1_000_000, max_steps=2_500,
-                               eval_max_steps=2_500, eps_decay=400_000),
+    # measured: learnt RMs first reached team success at 240k transitions (README, Results)
+    "rendezvous-25x4": Config(task="rendezvous-25x4", steps=400_000, n_envs=16, gamma=0.95,
+                              max_steps=2_500, eval_max_steps=2_500, eps_decay=60_000,
+                              eval_every=20_000),
+    "rendezvous-25x10": Config(task="rendezvous-25x10", steps=600_000, n_envs=16, gamma=0.95,
+                               max_steps=2_500, eval_max_steps=2_500, eps_decay=90_000,
+                               eval_every=20_000),
     "demo": Config(task="rendezvous", steps=30_000, out=Path("runs/demo")),
 }

@@ -209,7 +209,7 @@ def test_scale_configs():
     two = scale.scale_overrides("rendezvous-25x2")
     assert two == {"steps": 300_000, "max_steps": 2_500, "eval_max_steps": 2_500,
                    "eps_decay": 120_000}
-    assert scale.scale_overrides("rendezvous-25x4", steps=50_000)["eps_decay"] == 20_000
+    assert scale.scale_overrides("rendezvous-25x4", steps=50_000)["eps_decay"] == 7_500
 
 
 def test_scale_cli_tiny(tmp_path, capsys):

@@ -5,12 +5,12 @@
     python -m deeprm.experiments scale --table-only           # scale.md of what exists
 
 Each map uses ``deeprm.config.PRESETS[name]`` where one exists. Otherwise (e.g.
-``rendezvous-25x2``) the budget is scaled to the map, as the presets do: steps = 100,000 per
-100 cells (for 25x25 rendezvous the 4-agent preset's 500,000 less for fewer agents: 300,000
-for 2 agents), episode and evaluation cap 4 x cells (at most 5,000, at least 1,000), and
-epsilon decays over 40% of the steps. ``--steps`` replaces the budget and scales ``eps_decay``
-by the same factor. Writes ``{out}/scale.md``: env steps and wall-clock to team success,
-final steps to goal against the structured oracle's optimum, inducer seconds.
+``rendezvous-25x2``) the budget is scaled to the map: steps = 100,000 per 100 cells (300,000
+for the 2-agent 25x25 rendezvous), episode and evaluation cap 4 x cells (at most 5,000, at
+least 1,000), and epsilon decays over 40% of the steps. ``--steps`` replaces the budget and
+scales ``eps_decay`` by the same factor. Writes ``{out}/scale.md``: env steps and wall-clock
+to team success, final steps to goal against the structured oracle's optimum, inducer
+seconds.
 """
 
 from __future__ import annotations
