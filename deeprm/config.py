@@ -85,6 +85,12 @@ class Config:
     induction_timeout: float = 120.0
     """Seconds per inducer call before giving up at the current state count."""
     max_rm_states: int = 12
+    necessary_events: Literal["shared", "all", "off"] = "shared"
+    """Treat events seen in every goal trace as necessary: each goal trace without one of
+    them is an extra incomplete example (deeprm/induction/necessary.py; beyond the paper).
+    shared: only events another agent also owns (the teammates' progress, which the
+    agent's position cannot show); all: every event; off: the observed traces only, as
+    the paper's learner (the minimal ThreeButtons RMs are then 2-state)."""
     global_episodes: int = 1_000
     """--rm global: random team episodes collected to learn the global RM from."""
 

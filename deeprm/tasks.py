@@ -59,3 +59,11 @@ def local_propositions(task: str, n_agents: int, agent: int) -> tuple[str, ...]:
         return THREE_BUTTONS_LOCAL[agent]
     i = agent + 1
     return (f"r{i}", f"l{i}", "r", f"g{i}")
+
+
+def shared_propositions(task: str, n_agents: int, agent: int) -> tuple[str, ...]:
+    """Agent ``agent``'s propositions that another agent also owns (the events that
+    synchronise the team: ThreeButtons A1 ``by br``, Rendezvous ``r``)."""
+    others = {p for i in range(n_agents) if i != agent
+              for p in local_propositions(task, n_agents, i)}
+    return tuple(p for p in local_propositions(task, n_agents, agent) if p in others)

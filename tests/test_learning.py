@@ -2,8 +2,9 @@
 
 "Equivalent" for learnt RMs means: on fresh episodes of the agent's isolated env, the learnt
 RM and the paper's hand-made RM classify every trace and every prefix alike (goal or not).
-Minimal RMs learnt from env traces can be smaller than the paper's (see README: in
-ThreeButtons every agent's last event only happens at its goal, so 2 states fit).
+Minimal RMs learnt from the observed env traces alone can be smaller than the paper's (in
+ThreeButtons every agent's last event only happens at its goal, so 2 states fit); training's
+default necessary-events hypothesis (deeprm/induction/necessary.py) brings the structure back.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from deeprm.config import Config
 from deeprm.envs.isolated_env import IsolatedGridEnv
 from deeprm.envs.named import get_map
 from deeprm.induction.collect import run_episodes
-from deeprm.rm import load
+from deeprm.rm import equivalent, load
 from deeprm.rm.library import task_rms
 from deeprm.training.run import train
 
@@ -71,13 +72,17 @@ def test_rendezvous_learnt_and_provided_solve_it_none_does_not(tmp_path):
     assert max(r["team_success"] for r in none) == 0.0  # the paper's finding
 
 
-def test_three_buttons_provided_solves_it_and_learnt_rms_are_right(tmp_path):
+def test_three_buttons_provided_and_learnt_solve_it_and_learnt_rms_are_right(tmp_path):
     provided = run(tmp_path, "three-buttons", "provided", 40_000)
     assert max(r["team_success"] for r in provided) == 1.0
     assert provided[-1]["team_success"] >= 0.9
-    run(tmp_path, "three-buttons", "learnt", 10_000)
-    assert_equivalent_on_env_traces("three-buttons",
-                                    final_rms(tmp_path / "three-buttons-learnt", 3), 3)
+    learnt = run(tmp_path, "three-buttons", "learnt", 30_000)
+    assert max(r["team_success"] for r in learnt) == 1.0
+    assert learnt[-1]["team_success"] >= 0.9 and learnt[-1]["team_steps"] <= 22
+    rms = final_rms(tmp_path / "three-buttons-learnt", 3)
+    assert_equivalent_on_env_traces("three-buttons", rms, 3)
+    assert equivalent(rms[0], task_rms("three-buttons", 3)[1][0], labels="events")[0]
+    assert [rm.n_states for rm in rms] == [4, 4, 3]  # the shared events, in order
 
 
 def test_tabular_agrees_with_deep_on_rendezvous(tmp_path):

@@ -30,9 +30,16 @@ from deeprm.config import Config
 from deeprm.envs.isolated_env import IsolatedGridEnv
 from deeprm.envs.layout import GridMap
 from deeprm.induction.inducer import learn_rm
+from deeprm.induction.necessary import (
+    derived_incomplete,
+    events,
+    necessary_events,
+    with_necessary_events,
+)
 from deeprm.induction.traces import TraceSet
 from deeprm.rm import RewardMachine
 from deeprm.rm.tensor import TensorRM, bits_to_label
+from deeprm.tasks import local_propositions, shared_propositions
 from deeprm.training.qlearners import epsilon, make_qlearner
 
 
@@ -54,6 +61,15 @@ class AgentStats:
     goal_episodes: int = 0
     episodes: int = 0
     history: list[RMEvent] = field(default_factory=list)
+
+
+def necessary_candidates(mode: str, gridmap: GridMap, agent: int) -> frozenset[str] | None:
+    """The events the necessary-events hypothesis may pick (None: hypothesis off)."""
+    if mode == "off":
+        return None
+    n = gridmap.n_agents
+    pick = shared_propositions if mode == "shared" else local_propositions
+    return frozenset(pick(gridmap.task, n, agent))
 
 
 class AgentRun:
@@ -84,6 +100,8 @@ class AgentRun:
         self.traces: list[list[int]] = [[] for _ in range(b)]  # non-empty label bitmasks
         self._labels: dict[int, frozenset[str]] = {}
         self._pending = False  # a running trace became a counterexample after a relearn
+        self._necessary: frozenset[str] | None = None  # events in every goal trace so far
+        self._candidates = necessary_candidates(cfg.necessary_events, gridmap, index)
 
     @property
     def epsilon(self) -> float:
@@ -122,7 +140,8 @@ class AgentRun:
                 trace = self._trace(env)
                 if self.learn:
                     if goal_l[env]:
-                        self.examples.add_goal(trace)
+                        if self.examples.add_goal(trace):
+                            relearn |= self._necessary_stale(trace)
                         relearn |= not final_l[env]
                     else:
                         self.examples.add_incomplete(trace)
@@ -147,11 +166,28 @@ class AgentRun:
         return out
 
     # -- relearning ------------------------------------------------------------------------
+    def _necessary_stale(self, trace: tuple) -> bool:
+        """With ``--necessary-events``: does the new goal trace ``trace`` shrink the set of
+        events seen in every goal trace, or does the RM accept one of its derived incomplete
+        traces (``deeprm.induction.necessary``)? Either way the RM must be relearnt."""
+        if self._candidates is None:
+            return False
+        before = self._necessary
+        seen = events(trace) & self._candidates
+        self._necessary = seen if before is None else before & seen
+        if self._necessary != before and before is not None:
+            return True
+        return any(self.rm.accepts(t) for t in derived_incomplete([trace], self._necessary))
+
     def relearn(self) -> bool:
-        """LearnRM on all examples; on a change reset Q and recompute the RM states."""
+        """LearnRM on all examples (plus, with ``--necessary-events``, the incomplete traces
+        derived from the goal traces); on a change reset Q and recompute the RM states."""
         self._pending = False
+        examples = self.examples
+        if self._candidates is not None:
+            examples = with_necessary_events(examples, self._candidates)
         t0 = time.perf_counter()
-        result = learn_rm(self.examples, propositions=self.props,
+        result = learn_rm(examples, propositions=self.props,
                           start_states=self.rm.n_states, max_states=self.cfg.max_rm_states,
                           timeout=self.cfg.induction_timeout)
         seconds = time.perf_counter() - t0
@@ -209,3 +245,5 @@ class AgentRun:
         self.gen.set_state(state["gen"])
         self._pending = state["pending"]
         self.explore_from = state["explore_from"]
+        self._necessary = (necessary_events(self.examples.goal) & self._candidates
+                           if self.examples.goal and self._candidates is not None else None)
