@@ -90,7 +90,8 @@ class Config:
     them is an extra incomplete example (deeprm/induction/necessary.py; beyond the paper).
     shared: only events another agent also owns (the teammates' progress, which the
     agent's position cannot show); all: every event; off: the observed traces only, as
-    the paper's learner (the minimal ThreeButtons RMs are then 2-state)."""
+    the paper's learner (the minimal ThreeButtons RMs are then 2-state). Used by --rm
+    learnt; --rm global learns from the team traces alone."""
     global_episodes: int = 1_000
     """--rm global: random team episodes collected to learn the global RM from."""
 

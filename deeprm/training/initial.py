@@ -5,8 +5,7 @@
 * none: a 2-state RM whose uA is reached exactly when the env says the sub-task is done
   (``final_on_done``): plain decentralised Q-learning without RM structure.
 * global: random team episodes in the team env -> one global RM over the team propositions
-  (same inducer, with the necessary-events examples when ``--necessary-events``) ->
-  projected onto each agent, then trained as provided. If no team goal
+  (same inducer) -> projected onto each agent, then trained as provided. If no team goal
   trace is seen, the RMs stay trivial (no reward ever), and the run says so.
 """
 
@@ -22,7 +21,6 @@ from deeprm.envs.layout import GridMap
 from deeprm.envs.team_env import TeamGridEnv
 from deeprm.induction.collect import run_episodes
 from deeprm.induction.inducer import Inducer
-from deeprm.induction.necessary import with_necessary_events
 from deeprm.rm import RewardMachine, RMError, project
 from deeprm.rm.library import task_rms
 from deeprm.tasks import local_propositions
@@ -69,13 +67,8 @@ def _global(cfg: Config, gridmap: GridMap, props: list[tuple[str, ...]],
                 f"episodes, so no global RM can be learnt; the agents keep trivial RMs "
                 f"(never rewarded)")
         return InitialRMs(trivial, notes=[note], info=info)
-    examples = traces
-    if cfg.necessary_events != "off":  # "shared": the events two or more agents own
-        among = None if cfg.necessary_events == "all" else [
-            p for p in traces.propositions if sum(p in ps for ps in props) > 1]
-        examples = with_necessary_events(traces, among)
     result = Inducer(traces.propositions, timeout=cfg.induction_timeout,
-                     max_states=64).learn(examples)
+                     max_states=64).learn(traces)
     info |= {"inducer_seconds": result.seconds, "inducer_status": result.status}
     g = result.rm
     if g is None:
