@@ -57,7 +57,7 @@ def chain(props, events):
     lines = [f"propositions: {' '.join(props)}", f"states: {' '.join(states)}",
              "initial: u0", "final: uA"]
     lines += [f"{a} -> {b} : {e}"
-              for a, b, e in zip(states, states[1:], events, strict=True)]
+              for a, b, e in zip(states[:-1], states[1:], events, strict=True)]
     return from_text("\n".join(lines) + "\n")
 
 
