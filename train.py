@@ -7,7 +7,9 @@
 
 ``--preset NAME`` (first) picks a named Config from ``deeprm.config.PRESETS``
 (``three-buttons``, ``rendezvous``, ``rendezvous-10``, larger generated maps, ``demo``);
-the other flags override its fields. ``--steps`` counts env transitions per agent.
+the other flags override its fields. Without it, ``--task NAME`` starts from NAME's preset
+where there is one (e.g. ``--task three-buttons-50`` gets that map's budget and episode
+cap). ``--steps`` counts env transitions per agent.
 """
 
 from __future__ import annotations
@@ -16,11 +18,12 @@ import sys
 
 import tyro
 
-from deeprm.config import PRESETS, Config
+from deeprm.config import PRESETS, Config, task_config
 
 
 def parse(argv: list[str]) -> Config:
-    """Config from the command line: an optional ``--preset NAME``, then tyro flags."""
+    """Config from the command line: an optional ``--preset NAME`` (else the preset of the
+    ``--task``, if it has one), then tyro flags."""
     args, base = list(argv), Config()
     if "--preset" in args:
         k = args.index("--preset")
@@ -28,7 +31,20 @@ def parse(argv: list[str]) -> Config:
             raise SystemExit(f"--preset needs one of: {', '.join(PRESETS)}")
         base = PRESETS[args[k + 1]]
         del args[k:k + 2]
+    elif (task := _flag(args, "--task")) is not None:
+        base = task_config(task)
     return tyro.cli(Config, default=base, args=args, description=__doc__)
+
+
+def _flag(args: list[str], name: str) -> str | None:
+    """The value of ``name`` in ``args`` (``name VALUE`` or ``name=VALUE``; the last wins)."""
+    value = None
+    for k, arg in enumerate(args):
+        if arg == name and k + 1 < len(args):
+            value = args[k + 1]
+        elif arg.startswith(name + "="):
+            value = arg.split("=", 1)[1]
+    return value
 
 
 def main(cfg: Config) -> int:

@@ -23,7 +23,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from deeprm.config import Config  # noqa: E402
+from deeprm.config import Config, task_config  # noqa: E402
 
 STEPS = {"rendezvous": 40_000, "three-buttons": 50_000}
 OPTIMUM = {"rendezvous": 16, "three-buttons": 17, "rendezvous-10": 21}
@@ -53,9 +53,9 @@ def one(args: tuple) -> str:
         return str(run_dir)
     from deeprm.training.run import train
 
-    cfg = Config(task=task, rm=mode, agent=agent, seed=seed, steps=steps, out=run_dir,
-                 progress=False, eval_every=2_000, n_envs=1 if agent == "tabular" else 4,
-                 **sets)
+    cfg = task_config(task, rm=mode, agent=agent, seed=seed, steps=steps, out=run_dir,
+                      progress=False, eval_every=2_000, n_envs=1 if agent == "tabular" else 4,
+                      **sets)
     resume = (run_dir / "checkpoint.pt").exists()
     train(Config(resume=run_dir, progress=False) if resume else cfg)
     return str(run_dir)

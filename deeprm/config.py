@@ -89,9 +89,10 @@ class Config:
     """Treat events seen in every goal trace as necessary: each goal trace without one of
     them is an extra incomplete example (deeprm/induction/necessary.py; beyond the paper).
     shared: only events another agent also owns (the teammates' progress, which the
-    agent's position cannot show); all: every event; off: the observed traces only, as
-    the paper's learner (the minimal ThreeButtons RMs are then 2-state). Used by --rm
-    learnt; --rm global learns from the team traces alone."""
+    agent's position cannot show); all: every event (the three-buttons preset: the
+    paper's RMs); off: the observed traces only, as the paper's learner (the minimal
+    ThreeButtons RMs are then 2-state). Used by --rm learnt; --rm global learns from the
+    team traces alone."""
     global_episodes: int = 1_000
     """--rm global: random team episodes collected to learn the global RM from."""
 
@@ -135,6 +136,13 @@ class Config:
         for ok, message in checks:
             if not ok:
                 raise ValueError(message)
+        if self.device == "cuda":
+            import torch
+
+            if not torch.cuda.is_available():
+                raise ValueError(f"--device cuda: no CUDA device here (torch {torch.__version__}"
+                                 f"{'' if torch.version.cuda else ', a CPU-only build'}); "
+                                 "use --device cpu")
         return self
 
     def run_dir(self) -> Path:
@@ -160,12 +168,23 @@ class Config:
 # Named presets: defaults per task; every field can still be overridden on the command line.
 PRESETS: dict[str, Config] = {
     "rendezvous": Config(task="rendezvous"),
-    "three-buttons": Config(task="three-buttons"),
+    # measured (README, Training): with every event treated as possibly necessary the agents
+    # learn the paper's RMs (A2 and A3 without their back edges) and reach team success at
+    # 8k transitions; "shared" gives smaller RMs, equivalent on the env's traces only.
+    "three-buttons": Config(task="three-buttons", necessary_events="all"),
     "rendezvous-10": Config(task="rendezvous-10", steps=300_000),
+    # The large ThreeButtons maps keep every transition (buffer = budget): on 50x50 A1's few
+    # random goal episodes left a 100k buffer long before its values reached its start; and
+    # gamma 0.9 made A1's values at yellow ~0.9^70 ~ 6e-4, below the net's error (both failed).
     "three-buttons-25": Config(task="three-buttons-25", steps=500_000, max_steps=2_500,
-                               eval_max_steps=2_500, eps_decay=200_000),
+                               eval_max_steps=2_500, eps_decay=200_000, gamma=0.95,
+                               buffer_size=500_000, eval_every=10_000),
     "three-buttons-50": Config(task="three-buttons-50", steps=2_000_000, max_steps=5_000,
-                               eval_max_steps=5_000, eps_decay=800_000, n_envs=64),
+                               eval_max_steps=5_000, eps_decay=800_000, n_envs=32,
+                               gamma=0.99, buffer_size=2_000_000, eval_every=20_000),
+    "rendezvous-25x2": Config(task="rendezvous-25x2", steps=300_000, n_envs=16, gamma=0.95,
+                              max_steps=2_500, eval_max_steps=2_500, eps_decay=60_000,
+                              eval_every=20_000),
     # measured: learnt RMs first reached team success at 240k transitions (README, Results)
     "rendezvous-25x4": Config(task="rendezvous-25x4", steps=400_000, n_envs=16, gamma=0.95,
                               max_steps=2_500, eval_max_steps=2_500, eps_decay=60_000,
@@ -175,3 +194,12 @@ PRESETS: dict[str, Config] = {
                                eval_every=20_000),
     "demo": Config(task="rendezvous", steps=30_000, out=Path("runs/demo")),
 }
+
+
+def task_config(task: str, **fields: object) -> Config:
+    """What ``--task NAME`` means: the task's preset where one is named ``task`` (otherwise
+    the defaults), with ``fields`` replaced."""
+    base = PRESETS.get(task)
+    if base is None or base.task != task:
+        base = Config(task=task)
+    return dataclasses.replace(base, **fields)

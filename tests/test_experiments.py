@@ -204,11 +204,13 @@ def test_paper_grid():
 
 def test_scale_configs():
     big = scale.scale_overrides("three-buttons-50")
-    assert big["steps"] == 2_000_000 and big["n_envs"] == 64 and "task" not in big
-    assert scale.scale_overrides("three-buttons") == {}
-    two = scale.scale_overrides("rendezvous-25x2")
-    assert two == {"steps": 300_000, "max_steps": 2_500, "eval_max_steps": 2_500,
-                   "eps_decay": 120_000}
+    assert big["steps"] == 2_000_000 and big["n_envs"] == 32 and "task" not in big
+    assert big["gamma"] == 0.99 and big["buffer_size"] == 2_000_000
+    assert scale.scale_overrides("three-buttons") == {"necessary_events": "all"}  # its preset
+    assert scale.scale_overrides("rendezvous-25x2")["gamma"] == 0.95  # a preset
+    other = scale.scale_overrides("three-buttons-30")  # no preset: scaled to the map
+    assert other == {"steps": 900_000, "max_steps": 3_600, "eval_max_steps": 3_600,
+                     "eps_decay": 360_000}
     assert scale.scale_overrides("rendezvous-25x4", steps=50_000)["eps_decay"] == 7_500
 
 

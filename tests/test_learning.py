@@ -3,19 +3,21 @@
 "Equivalent" for learnt RMs means: on fresh episodes of the agent's isolated env, the learnt
 RM and the paper's hand-made RM classify every trace and every prefix alike (goal or not).
 Minimal RMs learnt from the observed env traces alone can be smaller than the paper's (in
-ThreeButtons every agent's last event only happens at its goal, so 2 states fit); training's
-default necessary-events hypothesis (deeprm/induction/necessary.py) brings the structure back.
+ThreeButtons every agent's last event only happens at its goal, so 2 states fit); the
+necessary-events hypothesis (deeprm/induction/necessary.py; "all" in the three-buttons
+preset) brings the paper's structure back, which is checked structurally there.
 """
 
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 import torch
 
-from deeprm.config import Config
+from deeprm.config import task_config
 from deeprm.envs.isolated_env import IsolatedGridEnv
 from deeprm.envs.named import get_map
 from deeprm.induction.collect import run_episodes
@@ -27,8 +29,9 @@ pytestmark = pytest.mark.slow
 
 
 def run(tmp_path: Path, task: str, rm: str, steps: int, **kw) -> list[dict]:
-    cfg = Config(task=task, rm=rm, steps=steps, seed=0, out=tmp_path / f"{task}-{rm}",
-                 eval_every=2000, progress=False, **kw)
+    """Train as ``train.py --task TASK`` does (from the task's preset)."""
+    cfg = task_config(task, rm=rm, steps=steps, seed=0, out=tmp_path / f"{task}-{rm}",
+                      eval_every=2000, progress=False, **kw)
     out = train(cfg)
     return [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
 
@@ -81,8 +84,19 @@ def test_three_buttons_provided_and_learnt_solve_it_and_learnt_rms_are_right(tmp
     assert learnt[-1]["team_success"] >= 0.9 and learnt[-1]["team_steps"] <= 22
     rms = final_rms(tmp_path / "three-buttons-learnt", 3)
     assert_equivalent_on_env_traces("three-buttons", rms, 3)
-    assert equivalent(rms[0], task_rms("three-buttons", 3)[1][0], labels="events")[0]
-    assert [rm.n_states for rm in rms] == [4, 4, 3]  # the shared events, in order
+    # the preset's necessary events ("all"): the paper's RMs; A2 and A3 without the
+    # "leaves the red button" back edge, which no goal needs (the paper's Fig. 5 for A2)
+    paper = task_rms("three-buttons", 3)[1]
+    assert equivalent(rms[0], paper[0], labels="events")[0]
+    for i in (1, 2):
+        assert not equivalent(rms[i], paper[i], labels="events")[0]
+        assert equivalent(rms[i], without_back_edges(paper[i]), labels="events")[0]
+    assert [rm.n_states for rm in rms] == [4, 5, 4]
+
+
+def without_back_edges(rm):
+    return replace(rm, edges=tuple(e for e in rm.edges
+                                   if not {"a2lr", "a3lr"} & set(e.positives)))
 
 
 def test_tabular_agrees_with_deep_on_rendezvous(tmp_path):

@@ -97,7 +97,32 @@ def test_bad_input_fails_cleanly(tmp_path):
     assert proc.returncode != 0 and "magic" in proc.stderr
 
 
+def test_device_cuda_without_a_gpu_fails_cleanly(tmp_path):
+    import torch
+
+    if torch.cuda.is_available():
+        pytest.skip("a CUDA device is present")
+    out = tmp_path / "x"
+    proc = train("--task", "rendezvous", "--device", "cuda", "--out", str(out), check=False)
+    assert proc.returncode == 2 and "--device cuda: no CUDA device" in proc.stderr
+    assert "Traceback" not in proc.stderr and not out.exists()
+
+
 def test_existing_run_is_not_overwritten(learnt_run):
     proc = train("--task", "rendezvous", "--out", str(learnt_run), check=False)
     assert proc.returncode == 2 and "--resume" in proc.stderr
     assert len(rows(learnt_run)) == 4
+
+
+def test_task_starts_from_its_preset():
+    sys.path.insert(0, str(ROOT))
+    import train as cli
+    from deeprm.config import Config
+
+    assert cli.parse(["--task", "three-buttons"]).necessary_events == "all"
+    assert cli.parse(["--task=three-buttons", "--necessary-events", "off"]).necessary_events \
+        == "off"
+    big = cli.parse(["--task", "three-buttons-50", "--seed", "3"])
+    assert (big.steps, big.max_steps, big.seed) == (2_000_000, 5_000, 3)
+    assert cli.parse(["--task", "rendezvous"]) == Config(task="rendezvous")
+    assert cli.parse(["--preset", "demo"]).steps == 30_000

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
 
-from deeprm.config import Config
+from deeprm.config import Config, task_config
 from deeprm.experiments.report import cumulative_wall, read_jsonl
 
 BACKENDS = ("local", "ray")
@@ -45,8 +45,8 @@ class Job:
         return Path(out) / f"{self.task}-{self.mode}-{self.agent}-s{self.seed}"
 
     def config(self, out: Path) -> Config:
-        return Config(task=self.task, rm=self.mode, agent=self.agent, seed=self.seed,
-                      out=self.run_dir(out), progress=False, **self.overrides)
+        return task_config(self.task, rm=self.mode, agent=self.agent, seed=self.seed,
+                           out=self.run_dir(out), progress=False, **self.overrides)
 
 
 @dataclass

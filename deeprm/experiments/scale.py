@@ -4,9 +4,9 @@
     python -m deeprm.experiments scale --maps rendezvous-25x4 --modes learnt --steps 100000
     python -m deeprm.experiments scale --table-only           # scale.md of what exists
 
-Each map uses ``deeprm.config.PRESETS[name]`` where one exists. Otherwise (e.g.
-``rendezvous-25x2``) the budget is scaled to the map: steps = 100,000 per 100 cells (300,000
-for the 2-agent 25x25 rendezvous), episode and evaluation cap 4 x cells (at most 5,000, at
+Each map uses ``deeprm.config.PRESETS[name]`` where one exists (every map of the default
+sweep has one). Otherwise (e.g. ``three-buttons-30``) the budget is scaled to the map:
+steps = 100,000 per 100 cells, episode and evaluation cap 4 x cells (at most 5,000, at
 least 1,000), and epsilon decays over 40% of the steps. ``--steps`` replaces the budget and
 scales ``eps_decay`` by the same factor. Writes ``{out}/scale.md``: env steps and wall-clock
 to team success, final steps to goal against the structured oracle's optimum, inducer
@@ -27,7 +27,6 @@ MAPS = ["three-buttons", "three-buttons-25", "three-buttons-50", "rendezvous-25x
         "rendezvous-25x4", "rendezvous-25x10"]
 MODES = ("learnt", "provided", "none")
 RUN_FIELDS = ("task", "rm", "agent", "seed", "out", "resume", "progress", "overwrite")
-BUDGETS = {"rendezvous-25x2": 300_000}
 
 
 def base_config(name: str) -> Config:
@@ -40,7 +39,7 @@ def base_config(name: str) -> Config:
     cells = m.height * m.width
     if cells <= 100:
         return Config(task=name)
-    steps = BUDGETS.get(name, round(1_000 * cells, -4))
+    steps = round(1_000 * cells, -4)
     cap = min(5_000, max(1_000, 4 * cells))
     return Config(task=name, steps=steps, max_steps=cap, eval_max_steps=cap,
                   eps_decay=int(0.4 * steps))
