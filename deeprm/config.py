@@ -72,6 +72,9 @@ class Config:
     """Relabel replayed transitions with the simulated teammates' coin whatever the hidden
     progress (deeprm/envs/teammates.py; beyond the paper, which relabels with the observed
     label: --no-teammate-coins)."""
+    eps_restart: bool = False
+    """Restart the epsilon schedule whenever the RM changes and Q is reset (beyond the
+    paper; otherwise a late relearn leaves fresh Q-functions exploring at eps_end)."""
     warm_start: bool = False
     """On an RM change keep the torso and the heads of surviving states (beyond the paper,
     which resets the Q-functions)."""
@@ -175,13 +178,15 @@ PRESETS: dict[str, Config] = {
     "rendezvous-10": Config(task="rendezvous-10", steps=300_000),
     # The large ThreeButtons maps keep every transition (buffer = budget): on 50x50 A1's few
     # random goal episodes left a 100k buffer long before its values reached its start; and
-    # gamma 0.9 made A1's values at yellow ~0.9^70 ~ 6e-4, below the net's error (both failed).
+    # gamma 0.9 made A1's values at yellow ~0.9^70 ~ 6e-4, below the net's error; and A1's
+    # RM was relearnt at 805k, resetting Q with epsilon at its floor (each failed alone).
     "three-buttons-25": Config(task="three-buttons-25", steps=500_000, max_steps=2_500,
                                eval_max_steps=2_500, eps_decay=200_000, gamma=0.95,
                                buffer_size=500_000, eval_every=10_000),
     "three-buttons-50": Config(task="three-buttons-50", steps=2_000_000, max_steps=5_000,
-                               eval_max_steps=5_000, eps_decay=800_000, n_envs=32,
-                               gamma=0.99, buffer_size=2_000_000, eval_every=20_000),
+                               eval_max_steps=5_000, eps_decay=500_000, n_envs=32,
+                               gamma=0.99, buffer_size=2_000_000, eval_every=20_000,
+                               eps_restart=True),
     "rendezvous-25x2": Config(task="rendezvous-25x2", steps=300_000, n_envs=16, gamma=0.95,
                               max_steps=2_500, eval_max_steps=2_500, eps_decay=60_000,
                               eval_every=20_000),

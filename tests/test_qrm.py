@@ -150,3 +150,19 @@ def test_rm_change_rebuilds_heads_and_keeps_replay():
     assert [ev.rm for ev in run.stats.history] == [RewardMachine.trivial(props), A2]
     sample = run.q.replay.sample()
     assert torch.isfinite(run.q.loss(sample)["loss"])
+
+
+@pytest.mark.parametrize("restart", [False, True])
+def test_epsilon_restarts_on_an_rm_change_only_if_asked(restart):
+    cfg = dataclasses.replace(Config(task="three-buttons"), n_envs=2, learning_starts=10**9,
+                              eps_decay=100, eps_restart=restart)
+    run = AgentRun(cfg, get_map("three-buttons"), 1, RewardMachine.trivial(A2.propositions),
+                   learn=True, final_on_done=False, device=torch.device("cpu"), seed=0)
+    assert run.epsilon == cfg.eps_start  # no goal trace yet: explore fully
+    run.set_rm(A2)
+    for _ in range(100):
+        run.step()
+    assert run.epsilon == pytest.approx(cfg.eps_end)
+    run.set_rm(RewardMachine.trivial(A2.propositions))
+    assert run.epsilon == pytest.approx(cfg.eps_start if restart else cfg.eps_end)
+

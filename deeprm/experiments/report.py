@@ -50,7 +50,8 @@ def run_stats(run_dir: Path) -> dict | None:
     if not rows:
         return None
     wall = cumulative_wall(read_jsonl(run_dir / "timing.jsonl"))
-    first = next((r["step"] for r in rows if r["team_success"] >= 1.0), None)
+    first_row = next((r for r in rows if r["team_success"] >= 1.0), None)
+    first = first_row["step"] if first_row is not None else None
     last, total = rows[-1], wall.get(rows[-1]["step"])
     summary = run_dir / "summary.json"
     inducer_s = (json.loads(summary.read_text()).get("inducer_seconds") if summary.exists()
@@ -60,6 +61,7 @@ def run_stats(run_dir: Path) -> dict | None:
         inducer_s = timing[-1]["inducer_seconds"]
     return {"finished": summary.exists(), "step": last["step"],
             "first_step": first, "first_wall": wall.get(first) if first is not None else None,
+            "first_team_steps": first_row["team_steps"] if first_row is not None else None,
             "final_success": last["team_success"], "final_steps": last["team_steps"],
             "rm_states": last["rm_states"], "inducer_calls": sum(last["inducer_calls"]),
             "inducer_s": sum(inducer_s or []), "wall_s": total,
@@ -91,6 +93,7 @@ def group_stats(run_dirs: Sequence[Path]) -> dict | None:
         "solved": sum(s["first_step"] is not None for s in stats),
         "first_step": _med([s["first_step"] for s in stats]),
         "first_wall": _med([s["first_wall"] for s in stats]),
+        "first_team_steps": _med([s["first_team_steps"] for s in stats]),
         "final_success": statistics.mean(s["final_success"] for s in stats),
         "final_steps": _med([s["final_steps"] for s in stats]),
         "rm_states": [_med([s["rm_states"][i] for s in stats]) for i in range(n_agents)],

@@ -67,8 +67,9 @@ def scale_table(out: Path, maps: list[str], modes: list[str], seeds: list[int]) 
     lines = ["# Scaling: results", "",
              f"Seeds {seeds}; medians over seeds; optimum: structured oracle (exact).", "",
              "| map | size | agents | RM | budget | seeds solved | env steps to success 1.0 "
-             "| wall-clock to it | final steps to goal (optimum) | RM states | inducer s "
-             "| train steps/s |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| wall-clock to it | team steps then (optimum) | final success "
+             "| final steps to goal | RM states | inducer s | train steps/s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name in maps:
         m = get_map(name)
         for mode in modes:
@@ -81,7 +82,8 @@ def scale_table(out: Path, maps: list[str], modes: list[str], seeds: list[int]) 
                 f"| {name} | {m.height}x{m.width} | {m.n_agents} | {mode} "
                 f"| {f(_budget(dirs), ',')} | {s['solved']}/{s['runs']} "
                 f"| {f(s['first_step'], ',.0f')} | {f(s['first_wall'], '.0f', ' s')} "
-                f"| {f(s['final_steps'], '.1f')} ({report.optimum(name) or '?'}) "
+                f"| {f(s['first_team_steps'], '.1f')} ({report.optimum(name) or '?'}) "
+                f"| {s['final_success']:.2f} | {f(s['final_steps'], '.1f')} "
                 f"| {report.states(s['rm_states'])} | {f(s['inducer_s'], '.2f')} "
                 f"| {f(s['steps_per_s'], ',.0f')} |")
     return "\n".join(lines) + "\n"

@@ -205,8 +205,8 @@ class AgentRun:
     def set_rm(self, rm: RewardMachine, seconds: float = 0.0) -> None:
         """Switch to ``rm``: reset (or warm-start) Q, recompute running envs' RM states."""
         old = self.rm
-        if self.explore_from is None:
-            self.explore_from = self.steps
+        if self.explore_from is None or self.cfg.eps_restart:
+            self.explore_from = self.steps  # Q starts afresh: so does exploration
         self.rm, self.trm = rm, TensorRM(rm, self.props, device=self.device)
         survivors = None
         if self.cfg.warm_start:
