@@ -176,10 +176,10 @@ PRESETS: dict[str, Config] = {
     # 8k transitions; "shared" gives smaller RMs, equivalent on the env's traces only.
     "three-buttons": Config(task="three-buttons", necessary_events="all"),
     "rendezvous-10": Config(task="rendezvous-10", steps=300_000),
-    # The large ThreeButtons maps keep every transition (buffer = budget): on 50x50 A1's few
-    # random goal episodes left a 100k buffer long before its values reached its start; and
-    # gamma 0.9 made A1's values at yellow ~0.9^70 ~ 6e-4, below the net's error; and A1's
-    # RM was relearnt at 805k, resetting Q with epsilon at its floor (each failed alone).
+    # Large ThreeButtons maps: gamma near 1 (on 50x50 gamma 0.9 puts A1's values at yellow
+    # near 0.9^70 ~ 6e-4, below the net's error), a replay as large as the budget (A1's rare
+    # goal episodes left a 100k one too soon) and, on 50x50, --eps-restart (a late relearn
+    # had reset Q with epsilon at its floor). 50x50 is still not solved (README, Larger maps).
     "three-buttons-25": Config(task="three-buttons-25", steps=500_000, max_steps=2_500,
                                eval_max_steps=2_500, eps_decay=200_000, gamma=0.95,
                                buffer_size=500_000, eval_every=10_000),
