@@ -126,3 +126,17 @@ def test_task_starts_from_its_preset():
     assert (big.steps, big.max_steps, big.seed) == (2_000_000, 5_000, 3)
     assert cli.parse(["--task", "rendezvous"]) == Config(task="rendezvous")
     assert cli.parse(["--preset", "demo"]).steps == 30_000
+
+
+def test_a_run_directory_has_one_writer(learnt_run):
+    from deeprm.training import rundir
+
+    held = rundir.lock(learnt_run)  # as a second process still writing the run would
+    try:
+        proc = train("--resume", str(learnt_run), check=False)
+        assert proc.returncode == 2 and "being written by another process" in proc.stderr
+        proc = train("--task", "rendezvous", "--out", str(learnt_run), "--overwrite",
+                     check=False)
+        assert proc.returncode == 2 and (learnt_run / "metrics.jsonl").exists()
+    finally:
+        held.close()

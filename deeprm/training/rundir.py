@@ -16,13 +16,37 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 from pathlib import Path
+from typing import IO
 
 import torch
 
 from deeprm.rm import RewardMachine, dumps, to_dot
 
 CHECKPOINT = "checkpoint.pt"
+
+
+def lock(run_dir: Path) -> IO[str]:
+    """Hold ``run_dir/.lock`` exclusively while this process writes the run (the OS drops it
+    when the process ends, kill -9 included); FileExistsError if another process holds it."""
+    import fcntl
+
+    run_dir.mkdir(parents=True, exist_ok=True)
+    handle = open(run_dir / ".lock", "a")  # noqa: SIM115 - held for the whole run
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        handle.close()
+        raise FileExistsError(f"{run_dir} is being written by another process") from None
+    return handle
+
+
+def clear(run_dir: Path) -> None:
+    """Remove a run's files (for --overwrite), keeping the held ``.lock``."""
+    for path in run_dir.iterdir():
+        if path.name != ".lock":
+            shutil.rmtree(path) if path.is_dir() else path.unlink()
 
 
 def write_atomic(path: Path, data: bytes | str) -> None:
