@@ -173,7 +173,7 @@ PRESETS: dict[str, Config] = {
     "rendezvous": Config(task="rendezvous"),
     # measured (README, Training): with every event treated as possibly necessary the agents
     # learn the paper's RMs (A2 and A3 without their back edges) and reach team success at
-    # 8k transitions; "shared" gives smaller RMs, equivalent on the env's traces only.
+    # 8k-10k transitions; "shared" gives smaller RMs, equivalent on the env's traces only.
     "three-buttons": Config(task="three-buttons", necessary_events="all"),
     "rendezvous-10": Config(task="rendezvous-10", steps=300_000),
     # Large ThreeButtons maps: gamma near 1 (on 50x50 gamma 0.9 puts A1's values at yellow
