@@ -19,7 +19,7 @@ import argparse
 import dataclasses
 from pathlib import Path
 
-from deeprm.config import PRESETS, Config
+from deeprm.config import PRESETS, Config, task_config
 from deeprm.experiments import report
 from deeprm.experiments.runner import Job, add_common_args, parse_overrides, run_grid
 
@@ -32,7 +32,7 @@ RUN_FIELDS = ("task", "rm", "agent", "seed", "out", "resume", "progress", "overw
 def base_config(name: str) -> Config:
     """The preset of ``name``, or a Config with a budget scaled to the map (module doc)."""
     if name in PRESETS:
-        return PRESETS[name]
+        return task_config(name)
     from deeprm.envs.named import get_map
 
     m = get_map(name)

@@ -17,13 +17,14 @@ back edge u3 -A2notR-> u2, which no example asks for). The hypothesis is withdra
 event as soon as a goal trace without it arrives (the derived examples are recomputed from
 the goal traces at every call, so nothing wrong stays behind).
 
-Training applies it by default to the *shared* events only (those another agent also owns:
-``deeprm.tasks.shared_propositions``): they are the progress a teammate makes, which the
-agent's own observation cannot show, while its own events follow from where it has been.
-That gives A1 the paper's RM, A2 ``u0 -by-> u1 -bg-> u2 -br-> uA`` and A3
-``u0 -bg-> u1 -br-> uA``, and leaves Rendezvous' learnt RMs as they were (its only shared
-event, ``r``, is already forced by counterexamples). ``"all"`` (every event) gives the
-paper's learnt A2 RM exactly, but adds states for events a position already reveals.
+``Config``'s default ``"shared"`` applies it to the events another agent also owns
+(``deeprm.tasks.shared_propositions``): the progress a teammate makes, which the agent's own
+observation cannot show. On ThreeButtons that gives A1 the paper's RM, A2
+``u0 -by-> u1 -bg-> u2 -br-> uA`` and A3 ``u0 -bg-> u1 -br-> uA``; Rendezvous' learnt RMs
+stay as they were (its only shared event, ``r``, is already forced by counterexamples).
+``"all"`` (every event; the three-buttons preset) gives the paper's RMs on ThreeButtons (A2
+and A3 without their back edges), but on Rendezvous adds states for events a position
+already reveals.
 
 Pure functions over :class:`~deeprm.induction.traces.TraceSet`; the observed examples are
 never modified.
