@@ -2,6 +2,7 @@
 
     python benchmarks/induction.py [--quick] [--timeout 120] [--peer-timeout S]
                                    [--cases NAME ...] [--no-peer] [--no-optimise]
+                                   [--prover CONFIG | none]
 
 Cases (``--cases`` takes names or shell patterns, e.g. ``'rand-*'``):
 
@@ -21,7 +22,8 @@ Cases (``--cases`` takes names or shell patterns, e.g. ``'rand-*'``):
 
 Per case: distinct traces (goal / all), prefix-tree nodes, states (truth / learnt), solver
 calls, seconds per call (``n:s`` per state count tried; ``(t)`` timed out, ``*`` stopped
-with a model whose edge count is not proven minimal) and in total, whether the learnt RM
+with a model whose edge count is not proven minimal, ``p`` refuted first by the prover
+thread, ``--prover``) and in total, whether the learnt RM
 is equivalent to the truth on single-event labels (finite data need not force that: a
 minimal RM consistent with every trace may differ on traces never seen), and the peer
 dfa-identify on the same examples (goal traces accepted, incomplete rejected, one symbol
@@ -109,12 +111,13 @@ def log(msg: str) -> None:
 
 
 # -- ours --------------------------------------------------------------------------------------
-def learn(traces: TraceSet, propositions: tuple[str, ...], budget: float, optimise: bool
-          ) -> tuple[RewardMachine | None, str, list, int]:
+def learn(traces: TraceSet, propositions: tuple[str, ...], budget: float, optimise: bool,
+          prover: str | None = "trendy") -> tuple[RewardMachine | None, str, list, int]:
     """LearnRM with ``budget`` seconds for the whole case: ``(rm, status, calls, tree
     nodes)``. One state count per ``Inducer.learn`` call (``max_states`` raised by one each
     time), so every call gets the time left; the inducer keeps the examples between them."""
-    inducer = Inducer(propositions, max_states=2, timeout=budget, optimise=optimise)
+    inducer = Inducer(propositions, max_states=2, timeout=budget, optimise=optimise,
+                      prover=prover)
     inducer.add(traces)
     calls: list = []
     while True:
@@ -132,14 +135,19 @@ def learn(traces: TraceSet, propositions: tuple[str, ...], budget: float, optimi
 
 def _mark(call: object) -> str:
     """``(t)``: timed out without a model; ``*``: stopped with a model not proven optimal
-    (fewest edges); the state count of a call with a model is minimal either way."""
+    (fewest edges); the state count of a call with a model is minimal either way; ``p``:
+    refuted by the prover thread first."""
     if getattr(call, "sat", None) is None:
         return "(t)"
+    if getattr(call, "refuted_by_prover", False):
+        return "p"
     return "" if getattr(call, "optimal", True) else "*"
 
 
-def run_ours(case: Case, traces: TraceSet, budget: float, optimise: bool) -> dict:
-    learnt, status, calls, tree = learn(traces, case.truth.propositions, budget, optimise)
+def run_ours(case: Case, traces: TraceSet, budget: float, optimise: bool,
+             prover: str | None = "trendy") -> dict:
+    learnt, status, calls, tree = learn(traces, case.truth.propositions, budget, optimise,
+                                        prover)
     seconds = sum(c.seconds for c in calls)
     if learnt is None:
         states, equiv = f"{case.truth.n_states} / ?", f"- ({status})"
@@ -234,7 +242,11 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--no-optimise", dest="optimise", action="store_false",
                     help="take the first RM with the fewest states, without minimising its "
                          "edges (the last call then stops at its first model)")
+    ap.add_argument("--prover", default="trendy", help="clasp configuration of the second "
+                    "solver thread that refutes hard state counts (deeprm.induction.solver."
+                    "Prover); 'none': one thread, as before")
     args = ap.parse_args(argv)
+    prover = None if args.prover == "none" else args.prover
     peer_timeout = args.timeout if args.peer_timeout is None else args.peer_timeout
     torch.set_num_threads(1)
     selected = [c for c in cases(args.quick)
@@ -250,7 +262,7 @@ def main(argv: list[str] | None = None) -> None:
         traces = case.make()
         log(f"[{case.name}] {case.episodes} episodes or walks -> {len(traces.goal)} goal / "
             f"{len(traces)} traces in {time.perf_counter() - t0:.1f} s")
-        ours = run_ours(case, traces, args.timeout, args.optimise)
+        ours = run_ours(case, traces, args.timeout, args.optimise, prover)
         peer, speedup = "unavailable", "-"
         if python is not None:
             peer, peer_s = run_peer(python, traces, peer_timeout)

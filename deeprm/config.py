@@ -68,6 +68,16 @@ class Config:
     """Transitions per agent over which epsilon decays linearly."""
     double: bool = False
     """Double DQN targets."""
+    advantage: float = 0.0
+    """Advantage learning (Baird 1999; Bellemare et al. 2016; beyond the paper): the target
+    of Q(s, u, a) loses advantage * (max_a' Qbar(s, u, a') - Qbar(s, u, a)), which widens
+    the gap between the best action and the rest (the greedy policy keeps the optimal
+    actions). 0: plain Q-learning."""
+    n_step: int = 1
+    """n-step QRM targets (beyond the paper): each replayed transition carries the next n
+    labels, relabelled from every RM state u along the n steps (reward on entering uA,
+    bootstrap gamma^n max Qbar(s_{t+n}, u_n)); uncorrected off-policy returns, as in
+    Rainbow. 1: the paper's one-step QRM."""
     teammate_coins: bool = True
     """Relabel replayed transitions with the simulated teammates' coin whatever the hidden
     progress (deeprm/envs/teammates.py; beyond the paper, which relabels with the observed
@@ -120,7 +130,7 @@ class Config:
         """Raise ValueError naming the first impossible setting; returns self."""
         positive = ("steps", "n_envs", "max_steps", "hidden", "embed", "batch_size",
                     "buffer_size", "target_update", "eval_every", "eval_episodes",
-                    "eval_max_steps", "threads", "max_rm_states", "global_episodes")
+                    "eval_max_steps", "threads", "max_rm_states", "global_episodes", "n_step")
         for name in positive:
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= 1, "
@@ -135,6 +145,9 @@ class Config:
             (self.induction_timeout > 0, "--induction-timeout must be positive"),
             (self.checkpoint_minutes >= 0, "--checkpoint-minutes must be >= 0"),
             (self.max_rm_states >= 2, "--max-rm-states must be >= 2"),
+            (0 <= self.advantage < 1, "--advantage must be in [0, 1)"),
+            (self.n_step == 1 or self.agent == "deep",
+             "--n-step > 1 needs --agent deep (the tabular agent updates online)"),
         ]
         for ok, message in checks:
             if not ok:

@@ -102,3 +102,11 @@ def without_back_edges(rm):
 def test_tabular_agrees_with_deep_on_rendezvous(tmp_path):
     tab = run(tmp_path, "rendezvous", "provided", 20_000, agent="tabular", n_envs=1)
     assert tab[-1]["team_success"] >= 0.9 and tab[-1]["team_steps"] <= 25
+
+
+def test_n_step_qrm_learns_with_learnt_rms(tmp_path):
+    """--n-step 3 (every RM state relabelled along 3 labels) still solves Rendezvous with
+    RMs learnt on the way, and holds it."""
+    nstep = run(tmp_path, "rendezvous", "learnt", 30_000, n_step=3)
+    assert max(r["team_success"] for r in nstep) == 1.0
+    assert nstep[-1]["team_success"] >= 0.9 and nstep[-1]["team_steps"] <= 20

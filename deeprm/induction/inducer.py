@@ -12,6 +12,11 @@ only new tree nodes are grounded and the solver keeps what it has learnt, also a
 as Algorithm 1 adds traces. Among minimal-state RMs clingo returns one with the fewest edges,
 then the fewest literals, on the subset (``optimise``).
 
+When a state count is not settled within the first slice of conflicts, a second solver
+(``prover``, another clasp configuration on all examples, :class:`~deeprm.induction.solver.
+Prover`) starts on its own thread and may prove the count unsatisfiable first; it never
+supplies a model, so wherever LearnRM finishes without it, it learns the same RM with it.
+
 Each call has a timeout per state count; on timeout the result says so (``status=
 "timeout"``) and carries no RM, never a wrong one. Solver settings are deterministic: the
 same traces give the same RM.
@@ -22,23 +27,20 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from importlib import resources
-
-import clingo
 
 from deeprm.induction.simplify import simplify
+from deeprm.induction.solver import Prover, Solver
 from deeprm.induction.traces import TraceError, TraceSet, _order, strip_empty
 from deeprm.induction.tree import PrefixTree
 from deeprm.rm import RewardMachine
 from deeprm.rm.machine import Edge
 
-ENCODING = resources.files("deeprm.induction").joinpath("rm.lp").read_text(encoding="utf-8")
-
 
 @dataclass(frozen=True)
 class CallStats:
     """The work at one state count: outcome (None: timed out), seconds, solver rounds,
-    the examples (tree nodes) the solver saw out of all, whether the optimum was proven."""
+    the examples (tree nodes) the solver saw out of all, whether the optimum was proven,
+    whether the prover (``solver.Prover``) was first to prove it unsatisfiable."""
 
     n_states: int
     sat: bool | None
@@ -47,6 +49,7 @@ class CallStats:
     solver_nodes: int
     tree_nodes: int
     optimal: bool = True
+    refuted_by_prover: bool = False
 
 
 @dataclass
@@ -88,6 +91,7 @@ class Inducer:
         slice_conflicts: int = 20_000,
         batch: int = 16,
         configuration: str = "handy",
+        prover: str | None = "trendy",
     ) -> None:
         if not propositions or len(set(propositions)) != len(propositions):
             raise ValueError(f"propositions must be distinct and non-empty: {propositions}")
@@ -104,12 +108,15 @@ class Inducer:
         self.incremental = incremental and noise == 0
         self.subset = subset and noise == 0
         self.optimise, self.batch, self.configuration = optimise, batch, configuration
+        # a second solver thread that may refute a hard state count early (solver.Prover):
+        # its clasp configuration, or None for none
+        self.prover = prover if self.subset else None
         self.opt_conflicts, self.slice_conflicts = opt_conflicts, slice_conflicts
         self.n_states = 2
         self.tree = PrefixTree()
         self._goal: set = set()
         self._incomplete: set = set()
-        self._sub: _Solver | None = None
+        self._sub: Solver | None = None
 
     # -- examples ------------------------------------------------------------------------
     def add(self, traces: TraceSet) -> int:
@@ -159,39 +166,61 @@ class Inducer:
         biggest = max((len(lab) for lab in self.tree.labels), default=1)
         sub = self._sub
         if sub is None or sub.n != n or not self.incremental or biggest > sub.maxpos:
-            sub = self._sub = _Solver(self, n)  # a larger label relaxes the encoding
+            sub = self._sub = Solver(self, n)  # a larger label relaxes the encoding
         all_marks = self.tree.examples()
         if not self.subset:
             sub.ground(all_marks)
         elif not sub.marks:
             sub.ground(all_marks[: self.batch])
+        prover: list[Prover] = []  # started when the subset solver first needs help
+        try:
+            return self._search(n, t0, deadline, sub, all_marks, prover)
+        finally:
+            for p in prover:
+                p.close()
+
+    def _search(self, n: int, t0: float, deadline: float | None, sub: Solver,
+                all_marks: list[int], prover: list[Prover]
+                ) -> tuple[CallStats, RewardMachine | None, int]:
         # Counterexample-guided rounds on the subset solver, searching for any model first
         # (no optimisation). Near the hardness threshold the subset can stay satisfiable for
         # many rounds, so the subset solver runs in slices of `slice` conflicts, alternating
         # with a solver on all examples (started when first needed); the slices double. A
         # conflict budget (not a time budget) keeps the outcome deterministic. Once a model
-        # fits every trace, optimise on the subset and check the optimum again.
+        # fits every trace, optimise on the subset and check the optimum again. From the
+        # first slice on, the prover (``solver.Prover``) may end the count as UNSAT early.
         rounds, optimising, batch, full = 0, self.noise > 0, self.batch, None
         slice_ = self.slice_conflicts if self.subset else None
         fitting: RewardMachine | None = None  # the first model that fits every trace
+
+        def refuted() -> bool:
+            return bool(prover) and prover[0].unsat
+
         while True:
             rounds += 1
             limit = self.opt_conflicts if optimising and self.optimise else slice_
-            sat, model, finished = sub.solve(deadline, optimising and self.optimise, limit)
-            if sat is None and not optimising and slice_ is not None and not sub.timed_out:
+            sat, model, finished = sub.solve(deadline, optimising and self.optimise, limit,
+                                             refuted if prover else None)
+            if sat is None and not optimising and slice_ is not None and not sub.timed_out \
+                    and not refuted():
                 # the subset solver used up its slice: let the full solver have one
-                full = full or _Solver(self, n, maxpos=sub.maxpos)
+                if self.prover and not prover:
+                    prover.append(Prover(self, n, sub.maxpos, self.prover))
+                full = full or Solver(self, n, maxpos=sub.maxpos)
                 full.ground(all_marks)
-                fsat, fmodel, _ = full.solve(deadline, False, slice_)
+                fsat, fmodel, _ = full.solve(deadline, False, slice_, refuted)
                 slice_ *= 2
                 if fsat is False:
                     sat, finished = False, True
                 elif fsat:
                     sat, model, finished = True, fmodel, True
-                elif not full.timed_out:
+                elif not full.timed_out and not refuted():
                     continue
             stats = dict(rounds=rounds, solver_nodes=len(sub.nodes),
                          tree_nodes=self.tree.n_nodes, optimal=finished)
+            if refuted() and not sat:  # the prover proved it: no RM with n states
+                stats.update(optimal=True, refuted_by_prover=True)
+                return CallStats(n, False, time.perf_counter() - t0, **stats), None, 0
             if sat is None and fitting is not None:  # out of time while optimising
                 sat, model = True, None
                 stats["optimal"] = False
@@ -247,74 +276,6 @@ class Inducer:
             edges=tuple(Edge(names[u], names[v], tuple(lits[(u, v)])) for u, v in sorted(edges)),
         )
         return rm, violated
-
-
-class _Solver:
-    """One clingo ``Control`` at ``n`` states, grounded on a growing set of examples."""
-
-    def __init__(self, inducer: Inducer, n: int, maxpos: int | None = None) -> None:
-        self.inducer, self.n = inducer, n
-        tree = inducer.tree
-        self.maxpos = maxpos or max((len(lab) for lab in tree.labels), default=1)
-        args = [f"--configuration={inducer.configuration}", "--seed=0", "-c", f"n={n}",
-                "-c", f"noise={inducer.noise}", "-c", f"maxpos={self.maxpos}"]
-        self.ctl = clingo.Control(args, logger=lambda code, msg: None)
-        self.ctl.add("base", [], ENCODING)
-        self.ctl.add("base", [], " ".join(f"prop({i})." for i in range(len(inducer.propositions))))
-        self.ctl.ground([("base", [])])
-        self.step = 0
-        self.nodes: set[int] = {0}  # tree nodes grounded in this solver
-        self.labels: set[int] = set()
-        self.marks: set[int] = set()  # example nodes grounded
-        self.timed_out = False
-
-    def ground(self, examples: list[int]) -> None:
-        """Ground the paths to ``examples`` and their marks as the next batch."""
-        t, k, prop = self.inducer.tree, self.step + 1, self.inducer._prop
-        facts = []
-        for ex in examples:
-            for c in t.path(ex):
-                if c in self.nodes:
-                    continue
-                self.nodes.add(c)
-                lid = t.via[c]
-                if lid not in self.labels:
-                    self.labels.add(lid)
-                    facts.append(f"label({lid},{k}).")
-                    facts += [f"lab({lid},{prop[p]})." for p in sorted(t.labels[lid])]
-                facts.append(f"node({c},{k}). child({t.parent[c]},{c},{lid},{k}).")
-            if ex not in self.marks:
-                self.marks.add(ex)
-                for kind in ("accept", "reject"):
-                    if ex in getattr(t, kind):
-                        facts.append(f"{kind}({ex},{t.weight[ex, kind]},{k}).")
-        if not facts:
-            return
-        self.step = k
-        self.ctl.add(f"data{k}", [], "\n".join(facts))
-        self.ctl.ground([(f"data{k}", []), ("examples", [clingo.Number(k)])])
-
-    def solve(self, deadline: float | None, optimise: bool, conflicts: int | None
-              ) -> tuple[bool | None, list | None, bool]:
-        """(sat, or None if the deadline or the conflict budget came first; the last model's
-        symbols; whether the search finished, i.e. an optimum or UNSAT was proven)."""
-        conf = self.ctl.configuration.solve
-        conf.opt_mode = "opt" if optimise else "ignore"
-        conf.solve_limit = "umax" if conflicts is None else str(conflicts)
-        models: list = []
-        with self.ctl.solve(on_model=lambda m: models.append(m.symbols(shown=True)),
-                            async_=True) as handle:
-            wait = -1.0 if deadline is None else max(deadline - time.perf_counter(), 0.0)
-            done = handle.wait(wait)
-            if not done:
-                handle.cancel()
-            result = handle.get()
-        self.timed_out = not done
-        if models:
-            return True, models[-1], done and not result.unknown
-        if done and result.unsatisfiable:
-            return False, None, True
-        return None, None, False
 
 
 def learn_rm(

@@ -58,16 +58,66 @@ def qrm_targets(rm: TensorRM, q_next: torch.Tensor, label: torch.Tensor,
     return reward + gamma * (~stop).to(v.dtype) * v
 
 
+def nstep_relabel(rm: TensorRM, labels: torch.Tensor, steps: torch.Tensor,
+                  terminated: torch.Tensor, gamma: float, final_on_done: bool = False
+                  ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """n-step QRM from every RM state: ``(u_k, ret, bootstrap)``, each ``[B, |U|]``.
+
+    ``labels [B, n]`` are the labels of steps t..t+n-1, of which the first ``steps [B]``
+    (k, 1 <= k <= n) belong to the episode; ``terminated [B]`` is the env's own end at step
+    t+k-1. From each u the RM is stepped along the k labels: ``ret`` is the discounted
+    reward (gamma^j on entering uA at step j, after which the RM stops), ``u_k`` the state
+    after them, ``bootstrap`` the factor gamma^k of ``max Qbar(s_{t+k}, u_k)`` (0 once uA
+    is reached or the env terminated). With n = 1 this is :func:`relabel`'s target."""
+    b, n = labels.shape
+    n_u = rm.n_states
+    u = torch.arange(n_u, device=labels.device).expand(b, n_u)
+    ret = torch.zeros(b, n_u, device=labels.device)
+    done = u == rm.uA
+    steps = steps.reshape(b, 1)
+    term = terminated.reshape(b, 1).bool()
+    for j in range(n):
+        active = (j < steps) & ~done
+        u_next, reward = rm.step(u, labels[:, j : j + 1].expand(b, n_u))
+        if final_on_done:
+            last_term = term & (steps == j + 1)
+            u_next = torch.where(last_term, torch.full_like(u_next, rm.uA), u_next)
+            reward = ((u_next == rm.uA) & (u != rm.uA)).to(ret.dtype)
+        ret = ret + (gamma ** j) * reward * active
+        u = torch.where(active, u_next, u)
+        done = done | (u == rm.uA)
+    bootstrap = torch.pow(torch.full_like(ret, gamma), steps) * (~done & ~term)
+    return u, ret, bootstrap
+
+
+def qrm_targets_n(rm: TensorRM, q_next: torch.Tensor, labels: torch.Tensor,
+                  steps: torch.Tensor, terminated: torch.Tensor, gamma: float,
+                  final_on_done: bool = False, q_next_online: torch.Tensor | None = None
+                  ) -> torch.Tensor:
+    """n-step targets ``[B, |U|]`` (:func:`nstep_relabel`) from ``q_next``, the target
+    net's values at s_{t+k}."""
+    u_k, ret, bootstrap = nstep_relabel(rm, labels, steps, terminated, gamma, final_on_done)
+    idx = u_k[..., None].expand(-1, -1, q_next.shape[-1])
+    q_u = torch.gather(q_next, 1, idx)
+    if q_next_online is None:
+        v = q_u.max(-1).values
+    else:
+        greedy = torch.gather(q_next_online, 1, idx).argmax(-1, keepdim=True)
+        v = torch.gather(q_u, -1, greedy).squeeze(-1)
+    return ret + bootstrap * v
+
+
 class QRMLoss(LossModule):
     """DQN loss over every RM state of each replayed transition (see the module docstring).
 
     Reads ``observation``, ``action``, ``label``, ``terminated`` and
-    ``("next", "observation")`` from the sampled tensordict; writes ``loss``.
+    ``("next", "observation")`` from the sampled tensordict (n-step transitions: ``label``
+    is ``[B, n]`` and ``steps`` says how many of them count); writes ``loss``.
     """
 
     def __init__(self, value_network: nn.Module, rm: TensorRM, *, gamma: float = 0.9,
                  double: bool = False, final_on_done: bool = False,
-                 loss: str = "smooth_l1") -> None:
+                 loss: str = "smooth_l1", advantage: float = 0.0) -> None:
         super().__init__()
         if loss not in ("smooth_l1", "l2"):
             raise ValueError(f"loss must be smooth_l1 or l2, got {loss!r}")
@@ -75,6 +125,7 @@ class QRMLoss(LossModule):
         self.target_network = copy.deepcopy(value_network).requires_grad_(False)
         self.rm, self.gamma, self.double = rm, float(gamma), bool(double)
         self.final_on_done, self.loss_kind = bool(final_on_done), loss
+        self.advantage = float(advantage)
         self._valid = torch.arange(rm.n_states) != rm.uA
 
     @torch.no_grad()
@@ -87,10 +138,20 @@ class QRMLoss(LossModule):
         with torch.no_grad():
             q_next = self.target_network(nxt)
             online = self.value_network(nxt) if self.double else None
-            target = qrm_targets(self.rm, q_next, td["label"], td["terminated"], self.gamma,
-                                 self.final_on_done, online)
+            if td["label"].ndim == 2:  # n-step transitions (DeepQ with n_step > 1)
+                target = qrm_targets_n(self.rm, q_next, td["label"], td["steps"],
+                                       td["terminated"], self.gamma, self.final_on_done,
+                                       online)
+            else:
+                target = qrm_targets(self.rm, q_next, td["label"], td["terminated"],
+                                     self.gamma, self.final_on_done, online)
         q = self.value_network(obs)  # [B, |U|, |A|]
         a = td["action"].reshape(-1, 1, 1).expand(-1, q.shape[1], 1)
+        if self.advantage:  # advantage learning: widen the action gap at s, for every u
+            with torch.no_grad():
+                q_bar = self.target_network(obs)
+                gap = q_bar.max(-1).values - torch.gather(q_bar, -1, a).squeeze(-1)
+                target = target - self.advantage * gap
         q_sa = torch.gather(q, -1, a).squeeze(-1)[:, self._valid]
         target = target[:, self._valid]
         if self.loss_kind == "l2":

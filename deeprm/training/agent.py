@@ -120,15 +120,15 @@ class AgentRun:
         u_next, _ = self.trm.step(self.u, label)
         if self.final_on_done:
             u_next = torch.where(term, torch.full_like(u_next, self.trm.uA), u_next)
-        relabel = nxt["cf_label"] if self.cfg.teammate_coins else label
-        batch = TensorDict({"observation": obs, "action": td["action"], "label": relabel,
-                            "terminated": term, "next": {"observation": nxt["observation"]}},
-                           batch_size=[b])
-        self.steps += b
-        loss = self.q.observe(batch, self.steps)
         at_final = u_next == self.trm.uA
         counter = at_final & ~term
         ended = term | trunc | counter
+        relabel = nxt["cf_label"] if self.cfg.teammate_coins else label
+        batch = TensorDict({"observation": obs, "action": td["action"], "label": relabel,
+                            "terminated": term, "done": ended,
+                            "next": {"observation": nxt["observation"]}}, batch_size=[b])
+        self.steps += b
+        loss = self.q.observe(batch, self.steps)
         relearn = self._pending
         for env, bits in enumerate(label.tolist()):
             if bits:

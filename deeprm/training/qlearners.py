@@ -50,6 +50,9 @@ class DeepQ:
             storage=LazyTensorStorage(cfg.buffer_size, device=device),
             batch_size=cfg.batch_size)
         self.gradient_steps = 0
+        # n_step > 1: the last n steps' transitions and episode ends, oldest first
+        self.window: list[TensorDict] = []
+        self.window_done: list[torch.Tensor] = []
         self.reset(rm)
 
     def reset(self, rm: TensorRM, survivors: dict[int, int] | None = None) -> None:
@@ -61,7 +64,7 @@ class DeepQ:
             transfer(self.loss.value_network, net, survivors)
         self.rm = rm
         self.loss = QRMLoss(net, rm, gamma=cfg.gamma, double=cfg.double,
-                            final_on_done=self.final_on_done)
+                            final_on_done=self.final_on_done, advantage=cfg.advantage)
         self.optim = torch.optim.Adam(net.parameters(), lr=cfg.lr)
 
     @property
@@ -83,9 +86,19 @@ class DeepQ:
         return torch.where(explore.to(greedy.device), rand.to(greedy.device), greedy)
 
     def observe(self, batch: TensorDict, step: int) -> float | None:
-        """Store the transitions; one gradient step once ``learning_starts`` is reached."""
-        self.replay.extend(batch)
-        if step < self.cfg.learning_starts:
+        """Store the transitions; one gradient step once ``learning_starts`` is reached.
+
+        With ``n_step > 1`` a transition enters the replay n steps late, as an n-step
+        transition (:meth:`_nstep`); ``batch["done"]`` marks the end of an episode."""
+        if self.cfg.n_step == 1:
+            self.replay.extend(batch)
+        else:
+            self.window.append(batch.exclude("done"))
+            self.window_done.append(batch["done"])
+            if len(self.window) == self.cfg.n_step:
+                self.replay.extend(self._nstep())
+                del self.window[0], self.window_done[0]
+        if step < self.cfg.learning_starts or len(self.replay) == 0:
             return None
         sample = self.replay.sample()
         loss = self.loss(sample)["loss"]
@@ -98,15 +111,41 @@ class DeepQ:
             self.loss.update_target()
         return float(loss.detach())
 
+    def _nstep(self) -> TensorDict:
+        """The n-step transitions from the oldest step t of the window t..t+n-1: for each
+        env the labels up to its episode's end (the rest set to the empty label, which no
+        RM edge takes), k = how many, and the observation and termination after step
+        t+k-1."""
+        n, w = self.cfg.n_step, torch.stack(self.window)  # [n, b]
+        done = torch.stack(self.window_done)  # [n, b]
+        j = torch.arange(n, device=done.device)[:, None]
+        first_end = torch.where(done, j, n).min(0).values  # [b]; n: none in the window
+        steps = torch.clamp(first_end + 1, max=n)
+        last = (steps - 1)[None]
+        labels = torch.where(j < steps[None], w["label"], 0).T.contiguous()
+        first = w[0]
+        return TensorDict({
+            "observation": first["observation"], "action": first["action"],
+            "label": labels, "steps": steps,
+            "terminated": w["terminated"].gather(0, last)[0],
+            "next": {"observation": w["next", "observation"].gather(
+                0, last[..., None].expand(1, *w["next", "observation"].shape[1:]))[0]},
+        }, batch_size=first.batch_size)
+
     def state_dict(self) -> dict:
         return {"net": self.loss.state_dict(), "optim": self.optim.state_dict(),
-                "replay": self.replay.state_dict(), "gradient_steps": self.gradient_steps}
+                "replay": self.replay.state_dict(), "gradient_steps": self.gradient_steps,
+                "window": [(td.clone(), d.clone()) for td, d in
+                           zip(self.window, self.window_done, strict=True)]}
 
     def load_state_dict(self, state: dict) -> None:
         self.loss.load_state_dict(state["net"])
         self.optim.load_state_dict(state["optim"])
         self.replay.load_state_dict(state["replay"])
         self.gradient_steps = state["gradient_steps"]
+        pairs = state.get("window", [])
+        self.window = [td for td, _ in pairs]
+        self.window_done = [d for _, d in pairs]
 
 
 class TabularQ:

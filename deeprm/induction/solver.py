@@ -1,0 +1,131 @@
+"""The clingo side of LearnRM: one solver at ``n`` states over a growing set of examples,
+and the prover, a second solver that runs beside LearnRM's own on another thread.
+
+:class:`Solver` grounds ``rm.lp``'s ``base`` once and each batch of prefix-tree nodes as
+``examples(k)`` (multi-shot), and solves under a deadline and a conflict budget.
+
+:class:`Prover` solves the same state count on *all* examples with another clasp
+configuration, on its own thread (clingo releases the GIL while it searches), and can only
+end the state count early by proving it unsatisfiable. Its models are never used, so the
+learnt RM is what LearnRM's own deterministic search gives; only the time to refute a
+state count changes. That is where the time goes (``../shared/spec/induction-notes.md``):
+the two configurations refute different instances fast, and the second core does the work.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from importlib import resources
+from typing import TYPE_CHECKING
+
+import clingo
+
+if TYPE_CHECKING:
+    from deeprm.induction.inducer import Inducer
+
+ENCODING = resources.files("deeprm.induction").joinpath("rm.lp").read_text(encoding="utf-8")
+POLL = 0.02  # seconds between checks of the prover while LearnRM's own solver searches
+
+
+class Solver:
+    """One clingo ``Control`` at ``n`` states, grounded on a growing set of examples."""
+
+    def __init__(self, inducer: Inducer, n: int, maxpos: int | None = None,
+                 configuration: str | None = None) -> None:
+        self.inducer, self.n = inducer, n
+        tree = inducer.tree
+        self.maxpos = maxpos or max((len(lab) for lab in tree.labels), default=1)
+        configuration = configuration or inducer.configuration
+        args = [f"--configuration={configuration}", "--seed=0", "-c", f"n={n}",
+                "-c", f"noise={inducer.noise}", "-c", f"maxpos={self.maxpos}"]
+        self.ctl = clingo.Control(args, logger=lambda code, msg: None)
+        self.ctl.add("base", [], ENCODING)
+        self.ctl.add("base", [], " ".join(f"prop({i})." for i in range(len(inducer.propositions))))
+        self.ctl.ground([("base", [])])
+        self.step = 0
+        self.nodes: set[int] = {0}  # tree nodes grounded in this solver
+        self.labels: set[int] = set()
+        self.marks: set[int] = set()  # example nodes grounded
+        self.timed_out = False
+
+    def ground(self, examples: list[int]) -> None:
+        """Ground the paths to ``examples`` and their marks as the next batch."""
+        t, k, prop = self.inducer.tree, self.step + 1, self.inducer._prop
+        facts = []
+        for ex in examples:
+            for c in t.path(ex):
+                if c in self.nodes:
+                    continue
+                self.nodes.add(c)
+                lid = t.via[c]
+                if lid not in self.labels:
+                    self.labels.add(lid)
+                    facts.append(f"label({lid},{k}).")
+                    facts += [f"lab({lid},{prop[p]})." for p in sorted(t.labels[lid])]
+                facts.append(f"node({c},{k}). child({t.parent[c]},{c},{lid},{k}).")
+            if ex not in self.marks:
+                self.marks.add(ex)
+                for kind in ("accept", "reject"):
+                    if ex in getattr(t, kind):
+                        facts.append(f"{kind}({ex},{t.weight[ex, kind]},{k}).")
+        if not facts:
+            return
+        self.step = k
+        self.ctl.add(f"data{k}", [], "\n".join(facts))
+        self.ctl.ground([(f"data{k}", []), ("examples", [clingo.Number(k)])])
+
+    def solve(self, deadline: float | None, optimise: bool, conflicts: int | None,
+              stop: Callable[[], bool] | None = None) -> tuple[bool | None, list | None, bool]:
+        """(sat, or None if the deadline, the conflict budget or ``stop()`` came first; the
+        last model's symbols; whether the search finished, i.e. an optimum or UNSAT was
+        proven). ``stop`` is polled every ``POLL`` seconds."""
+        conf = self.ctl.configuration.solve
+        conf.opt_mode = "opt" if optimise else "ignore"
+        conf.solve_limit = "umax" if conflicts is None else str(conflicts)
+        models: list = []
+        with self.ctl.solve(on_model=lambda m: models.append(m.symbols(shown=True)),
+                            async_=True) as handle:
+            done = stopped = False
+            while not (done or stopped):
+                left = None if deadline is None else deadline - time.perf_counter()
+                if left is not None and left <= 0:
+                    break
+                wait = POLL if stop is not None else (-1.0 if left is None else left)
+                done = handle.wait(wait if left is None else min(wait, left))
+                stopped = not done and stop is not None and stop()
+            if not done:
+                handle.cancel()
+            result = handle.get()
+        self.timed_out = not done and not stopped
+        if models:
+            return True, models[-1], done and not result.unknown
+        if done and result.unsatisfiable:
+            return False, None, True
+        return None, None, False
+
+
+class Prover:
+    """A solver on all examples at ``n`` states, searching on its own thread from
+    construction until :meth:`close`; :attr:`unsat` turns True once it has proven that no
+    RM with ``n`` states fits (its models are ignored: see the module docstring)."""
+
+    def __init__(self, inducer: Inducer, n: int, maxpos: int, configuration: str) -> None:
+        self.solver = Solver(inducer, n, maxpos=maxpos, configuration=configuration)
+        self.solver.ground(inducer.tree.examples())
+        conf = self.solver.ctl.configuration.solve
+        conf.opt_mode, conf.solve_limit = "ignore", "umax"
+        self._handle = self.solver.ctl.solve(async_=True)
+        self._result: bool | None = None  # None while it searches; then: was it UNSAT?
+
+    @property
+    def unsat(self) -> bool:
+        if self._result is None and self._handle.wait(0):
+            self._result = bool(self._handle.get().unsatisfiable)
+        return bool(self._result)
+
+    def close(self) -> None:
+        """Stop the search (if still running) and free the solver."""
+        self._handle.cancel()
+        self._handle.get()
+        self._handle.__exit__(None, None, None)  # the handle's context-manager close
