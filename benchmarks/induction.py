@@ -112,7 +112,7 @@ def log(msg: str) -> None:
 
 # -- ours --------------------------------------------------------------------------------------
 def learn(traces: TraceSet, propositions: tuple[str, ...], budget: float, optimise: bool,
-          prover: str | None = "trendy") -> tuple[RewardMachine | None, str, list, int]:
+          prover: str | None = None) -> tuple[RewardMachine | None, str, list, int]:
     """LearnRM with ``budget`` seconds for the whole case: ``(rm, status, calls, tree
     nodes)``. One state count per ``Inducer.learn`` call (``max_states`` raised by one each
     time), so every call gets the time left; the inducer keeps the examples between them."""
@@ -145,7 +145,7 @@ def _mark(call: object) -> str:
 
 
 def run_ours(case: Case, traces: TraceSet, budget: float, optimise: bool,
-             prover: str | None = "trendy") -> dict:
+             prover: str | None = None) -> dict:
     learnt, status, calls, tree = learn(traces, case.truth.propositions, budget, optimise,
                                         prover)
     seconds = sum(c.seconds for c in calls)
@@ -242,9 +242,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--no-optimise", dest="optimise", action="store_false",
                     help="take the first RM with the fewest states, without minimising its "
                          "edges (the last call then stops at its first model)")
-    ap.add_argument("--prover", default="trendy", help="clasp configuration of the second "
-                    "solver thread that refutes hard state counts (deeprm.induction.solver."
-                    "Prover); 'none': one thread, as before")
+    ap.add_argument("--prover", default="none", help="clasp configuration (e.g. trendy) of "
+                    "a second solver thread that may refute hard state counts first "
+                    "(deeprm.induction.solver.Prover); none: one thread (the default)")
     args = ap.parse_args(argv)
     prover = None if args.prover == "none" else args.prover
     peer_timeout = args.timeout if args.peer_timeout is None else args.peer_timeout

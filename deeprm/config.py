@@ -192,14 +192,16 @@ PRESETS: dict[str, Config] = {
     # Large ThreeButtons maps: gamma near 1 (on 50x50 gamma 0.9 puts A1's values at yellow
     # near 0.9^70 ~ 6e-4, below the net's error), a replay as large as the budget (A1's rare
     # goal episodes left a 100k one too soon) and, on 50x50, --eps-restart (a late relearn
-    # had reset Q with epsilon at its floor). 50x50 is still not solved (README, Larger maps).
+    # had reset Q with epsilon at its floor) and 10-step QRM targets: with them learnt RMs
+    # first reached team success 1.0 at 700k transitions, one-step QRM never did in 2M
+    # (README, Larger maps).
     "three-buttons-25": Config(task="three-buttons-25", steps=500_000, max_steps=2_500,
                                eval_max_steps=2_500, eps_decay=200_000, gamma=0.95,
                                buffer_size=500_000, eval_every=10_000),
     "three-buttons-50": Config(task="three-buttons-50", steps=2_000_000, max_steps=5_000,
                                eval_max_steps=5_000, eps_decay=500_000, n_envs=32,
                                gamma=0.99, buffer_size=2_000_000, eval_every=20_000,
-                               eps_restart=True),
+                               eps_restart=True, n_step=10),
     "rendezvous-25x2": Config(task="rendezvous-25x2", steps=300_000, n_envs=16, gamma=0.95,
                               max_steps=2_500, eval_max_steps=2_500, eps_decay=60_000,
                               eval_every=20_000),

@@ -12,9 +12,10 @@ only new tree nodes are grounded and the solver keeps what it has learnt, also a
 as Algorithm 1 adds traces. Among minimal-state RMs clingo returns one with the fewest edges,
 then the fewest literals, on the subset (``optimise``).
 
-When a state count is not settled within the first slice of conflicts, a second solver
-(``prover``, another clasp configuration on all examples, :class:`~deeprm.induction.solver.
-Prover`) starts on its own thread and may prove the count unsatisfiable first; it never
+With ``prover="trendy"`` (off by default: README, Learning reward machines), when a state
+count is not settled within the first slice of conflicts, a second solver (another clasp
+configuration on all examples, :class:`~deeprm.induction.solver.Prover`) starts on its own
+thread and may prove the count unsatisfiable first; it never
 supplies a model, so wherever LearnRM finishes without it, it learns the same RM with it.
 
 Each call has a timeout per state count; on timeout the result says so (``status=
@@ -91,7 +92,7 @@ class Inducer:
         slice_conflicts: int = 20_000,
         batch: int = 16,
         configuration: str = "handy",
-        prover: str | None = "trendy",
+        prover: str | None = None,
     ) -> None:
         if not propositions or len(set(propositions)) != len(propositions):
             raise ValueError(f"propositions must be distinct and non-empty: {propositions}")

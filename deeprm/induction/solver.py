@@ -8,8 +8,10 @@ and the prover, a second solver that runs beside LearnRM's own on another thread
 configuration, on its own thread (clingo releases the GIL while it searches), and can only
 end the state count early by proving it unsatisfiable. Its models are never used, so the
 learnt RM is what LearnRM's own deterministic search gives; only the time to refute a
-state count changes. That is where the time goes (``../shared/spec/induction-notes.md``):
-the two configurations refute different instances fast, and the second core does the work.
+state count changes. Measured on this 2-core CPU (README): it refutes some hard counts
+sooner (a random 12-state RM's 10-state count: 26 s against 40 s), but it is grounded on
+the calling thread and shares the cores, so elsewhere it costs (a random 8-state RM: 12.7 s
+against 8.9 s in all); hence ``Inducer(prover=None)`` by default.
 """
 
 from __future__ import annotations
