@@ -54,7 +54,7 @@ import torch
 
 from deeprm.envs.named import get_map
 from deeprm.induction.collect import collect_isolated, collect_team, random_rm, rm_walk_traces
-from deeprm.induction.inducer import Inducer
+from deeprm.induction.inducer import CLASP_CONFIGURATIONS, Inducer
 from deeprm.induction.traces import TraceSet, strip_empty
 from deeprm.rm import RewardMachine, equivalent, task_rms
 
@@ -242,7 +242,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--no-optimise", dest="optimise", action="store_false",
                     help="take the first RM with the fewest states, without minimising its "
                          "edges (the last call then stops at its first model)")
-    ap.add_argument("--prover", default="none", help="clasp configuration (e.g. trendy) of "
+    ap.add_argument("--prover", default="none", choices=("none", *CLASP_CONFIGURATIONS),
+                    help="clasp configuration (e.g. trendy) of "
                     "a second solver thread that may refute hard state counts first "
                     "(deeprm.induction.solver.Prover); none: one thread (the default)")
     args = ap.parse_args(argv)

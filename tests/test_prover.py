@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import time
 
+import pytest
+
 from deeprm.induction.collect import random_rm, rm_walk_traces
 from deeprm.induction.inducer import Inducer, learn_rm
 from deeprm.induction.solver import Prover
@@ -46,3 +48,8 @@ def test_same_rm_with_and_without_the_prover():
     assert [c.sat for c in with_prover.calls] == [c.sat for c in alone.calls]
     assert with_prover.rm.n_states == 6
     assert equivalent(with_prover.rm, TRUTH, labels="events")[0]
+
+
+def test_an_unknown_configuration_is_one_clear_error():
+    with pytest.raises(ValueError, match="prover must be one of clasp's configurations"):
+        Inducer(TRUTH.propositions, prover="trndy")

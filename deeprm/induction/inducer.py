@@ -36,6 +36,9 @@ from deeprm.induction.tree import PrefixTree
 from deeprm.rm import RewardMachine
 from deeprm.rm.machine import Edge
 
+CLASP_CONFIGURATIONS = ("auto", "frumpy", "jumpy", "tweety", "handy", "crafty", "trendy",
+                        "many")
+
 
 @dataclass(frozen=True)
 class CallStats:
@@ -102,6 +105,10 @@ class Inducer:
             raise ValueError(f"noise must be >= 0, got {noise}")
         if timeout is not None and timeout <= 0:
             raise ValueError(f"timeout must be positive, got {timeout}")
+        for what, conf in (("configuration", configuration), ("prover", prover)):
+            if conf is not None and conf not in CLASP_CONFIGURATIONS:
+                raise ValueError(f"{what} must be one of clasp's configurations "
+                                 f"({', '.join(CLASP_CONFIGURATIONS)}), got {conf!r}")
         self.propositions = tuple(propositions)
         self._prop = {p: i for i, p in enumerate(self.propositions)}
         self.max_states, self.timeout, self.noise = max_states, timeout, noise
