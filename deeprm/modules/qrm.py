@@ -48,14 +48,20 @@ def qrm_targets(rm: TensorRM, q_next: torch.Tensor, label: torch.Tensor,
 
     ``q_next_online`` (Double DQN) picks the greedy action that ``q_next`` evaluates."""
     u_next, reward, stop = relabel(rm, label, terminated, final_on_done)
+    v = next_values(q_next, u_next, q_next_online)
+    return reward + gamma * (~stop).to(v.dtype) * v
+
+
+def next_values(q_next: torch.Tensor, u_next: torch.Tensor,
+                q_next_online: torch.Tensor | None = None) -> torch.Tensor:
+    """``max_a' Qbar(s', u'(u), a')`` for every u, ``[B, |U|]``; with ``q_next_online``
+    (Double DQN) the online net picks a' and the target net values it."""
     idx = u_next[..., None].expand(-1, -1, q_next.shape[-1])
     q_u = torch.gather(q_next, 1, idx)  # [B, |U|, |A|]: Qbar(s', u'(u), .)
     if q_next_online is None:
-        v = q_u.max(-1).values
-    else:
-        greedy = torch.gather(q_next_online, 1, idx).argmax(-1, keepdim=True)
-        v = torch.gather(q_u, -1, greedy).squeeze(-1)
-    return reward + gamma * (~stop).to(v.dtype) * v
+        return q_u.max(-1).values
+    greedy = torch.gather(q_next_online, 1, idx).argmax(-1, keepdim=True)
+    return torch.gather(q_u, -1, greedy).squeeze(-1)
 
 
 def nstep_relabel(rm: TensorRM, labels: torch.Tensor, steps: torch.Tensor,
@@ -97,14 +103,7 @@ def qrm_targets_n(rm: TensorRM, q_next: torch.Tensor, labels: torch.Tensor,
     """n-step targets ``[B, |U|]`` (:func:`nstep_relabel`) from ``q_next``, the target
     net's values at s_{t+k}."""
     u_k, ret, bootstrap = nstep_relabel(rm, labels, steps, terminated, gamma, final_on_done)
-    idx = u_k[..., None].expand(-1, -1, q_next.shape[-1])
-    q_u = torch.gather(q_next, 1, idx)
-    if q_next_online is None:
-        v = q_u.max(-1).values
-    else:
-        greedy = torch.gather(q_next_online, 1, idx).argmax(-1, keepdim=True)
-        v = torch.gather(q_u, -1, greedy).squeeze(-1)
-    return ret + bootstrap * v
+    return ret + bootstrap * next_values(q_next, u_k, q_next_online)
 
 
 class QRMLoss(LossModule):

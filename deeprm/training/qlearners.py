@@ -50,9 +50,8 @@ class DeepQ:
             storage=LazyTensorStorage(cfg.buffer_size, device=device),
             batch_size=cfg.batch_size)
         self.gradient_steps = 0
-        # n_step > 1: the last n steps' transitions and episode ends, oldest first
+        # n_step > 1: the last n steps' transitions ("done": the episode ended), oldest first
         self.window: list[TensorDict] = []
-        self.window_done: list[torch.Tensor] = []
         self.reset(rm)
 
     def reset(self, rm: TensorRM, survivors: dict[int, int] | None = None) -> None:
@@ -93,11 +92,10 @@ class DeepQ:
         if self.cfg.n_step == 1:
             self.replay.extend(batch)
         else:
-            self.window.append(batch.exclude("done"))
-            self.window_done.append(batch["done"])
+            self.window.append(batch)
             if len(self.window) == self.cfg.n_step:
                 self.replay.extend(self._nstep())
-                del self.window[0], self.window_done[0]
+                del self.window[0]
         if step < self.cfg.learning_starts or len(self.replay) == 0:
             return None
         sample = self.replay.sample()
@@ -117,7 +115,7 @@ class DeepQ:
         RM edge takes), k = how many, and the observation and termination after step
         t+k-1."""
         n, w = self.cfg.n_step, torch.stack(self.window)  # [n, b]
-        done = torch.stack(self.window_done)  # [n, b]
+        done = w["done"]
         j = torch.arange(n, device=done.device)[:, None]
         first_end = torch.where(done, j, n).min(0).values  # [b]; n: none in the window
         steps = torch.clamp(first_end + 1, max=n)
@@ -135,17 +133,14 @@ class DeepQ:
     def state_dict(self) -> dict:
         return {"net": self.loss.state_dict(), "optim": self.optim.state_dict(),
                 "replay": self.replay.state_dict(), "gradient_steps": self.gradient_steps,
-                "window": [(td.clone(), d.clone()) for td, d in
-                           zip(self.window, self.window_done, strict=True)]}
+                "window": [td.clone() for td in self.window]}
 
     def load_state_dict(self, state: dict) -> None:
         self.loss.load_state_dict(state["net"])
         self.optim.load_state_dict(state["optim"])
         self.replay.load_state_dict(state["replay"])
         self.gradient_steps = state["gradient_steps"]
-        pairs = state.get("window", [])
-        self.window = [td for td, _ in pairs]
-        self.window_done = [d for _, d in pairs]
+        self.window = list(state.get("window", []))
 
 
 class TabularQ:
