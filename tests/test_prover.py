@@ -3,8 +3,6 @@ state count early. It must never change what LearnRM returns."""
 
 from __future__ import annotations
 
-import time
-
 import pytest
 
 from deeprm.induction.collect import random_rm, rm_walk_traces
@@ -16,20 +14,13 @@ TRUTH = random_rm(6, 7, seed=0)
 TRACES = rm_walk_traces(TRUTH, 500, seed=0)  # needs all 6 states (README's rand-6-s0)
 
 
-def _wait(prover: Prover, seconds: float = 60.0) -> None:
-    deadline = time.perf_counter() + seconds
-    while not prover._handle.wait(0.05) and time.perf_counter() < deadline:
-        pass
-
-
 def test_prover_refutes_too_few_states_and_not_enough():
     inducer = Inducer(TRUTH.propositions)
     inducer.add(TRACES)
     too_few = Prover(inducer, 5, 1, "trendy")
     enough = Prover(inducer, 6, 1, "trendy")
     try:
-        _wait(too_few)
-        _wait(enough)
+        assert too_few.wait(60) and enough.wait(60)
         assert too_few.unsat
         assert not enough.unsat  # a model exists: the prover has nothing to refute
     finally:

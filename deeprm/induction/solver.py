@@ -9,13 +9,13 @@ configuration, on its own thread (clingo releases the GIL while it searches), an
 end the state count early by proving it unsatisfiable. Its models are never used, so the
 learnt RM is what LearnRM's own deterministic search gives; only the time to refute a
 state count changes. Measured on this 2-core CPU (README): it refutes some hard counts
-sooner (a random 12-state RM's 10-state count: 26 s against 40 s), but it is grounded on
-the calling thread and shares the cores, so elsewhere it costs (a random 8-state RM: 12.7 s
-against 8.9 s in all); hence ``Inducer(prover=None)`` by default.
+sooner, but the two solvers share the cores, so elsewhere it costs; hence
+``Inducer(prover=None)`` by default.
 """
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
 from importlib import resources
@@ -108,26 +108,52 @@ class Solver:
 
 
 class Prover:
-    """A solver on all examples at ``n`` states, searching on its own thread from
-    construction until :meth:`close`; :attr:`unsat` turns True once it has proven that no
-    RM with ``n`` states fits (its models are ignored: see the module docstring)."""
+    """A solver on all examples at ``n`` states, grounded and searching on threads of its
+    own from construction until :meth:`close`; :attr:`unsat` turns True once it has proven
+    that no RM with ``n`` states fits (its models are ignored: see the module docstring).
+    It reads the inducer's prefix tree, which no one changes during a LearnRM call."""
 
     def __init__(self, inducer: Inducer, n: int, maxpos: int, configuration: str) -> None:
-        self.solver = Solver(inducer, n, maxpos=maxpos, configuration=configuration)
-        self.solver.ground(inducer.tree.examples())
-        conf = self.solver.ctl.configuration.solve
-        conf.opt_mode, conf.solve_limit = "ignore", "umax"
-        self._handle = self.solver.ctl.solve(async_=True)
+        self._lock = threading.Lock()
+        self._handle: clingo.SolveHandle | None = None
+        self._closed = False
         self._result: bool | None = None  # None while it searches; then: was it UNSAT?
+        # grounding all examples takes ~1 s on large trees: off the caller's thread
+        self._thread = threading.Thread(target=self._start, daemon=True,
+                                        args=(inducer, n, maxpos, configuration))
+        self._thread.start()
+
+    def _start(self, inducer: Inducer, n: int, maxpos: int, configuration: str) -> None:
+        solver = Solver(inducer, n, maxpos=maxpos, configuration=configuration)
+        solver.ground(inducer.tree.examples())
+        conf = solver.ctl.configuration.solve
+        conf.opt_mode, conf.solve_limit = "ignore", "umax"
+        with self._lock:
+            if not self._closed:
+                self.solver = solver
+                self._handle = solver.ctl.solve(async_=True)
 
     @property
     def unsat(self) -> bool:
-        if self._result is None and self._handle.wait(0):
-            self._result = bool(self._handle.get().unsatisfiable)
+        handle = self._handle
+        if self._result is None and handle is not None and handle.wait(0):
+            self._result = bool(handle.get().unsatisfiable)
         return bool(self._result)
 
+    def wait(self, timeout: float) -> bool:
+        """Wait up to ``timeout`` seconds for the search to end; whether it has."""
+        deadline = time.perf_counter() + timeout
+        self._thread.join(timeout)
+        handle = self._handle
+        return handle is not None and handle.wait(max(deadline - time.perf_counter(), 0.0))
+
     def close(self) -> None:
-        """Stop the search (if still running) and free the solver."""
-        self._handle.cancel()
-        self._handle.get()
-        self._handle.__exit__(None, None, None)  # the handle's context-manager close
+        """Stop the search (if it has started) and free the solver."""
+        with self._lock:
+            self._closed = True
+            handle = self._handle
+        if handle is not None:
+            handle.cancel()
+            handle.get()
+            handle.__exit__(None, None, None)  # the handle's context-manager close
+        self._thread.join()
