@@ -192,12 +192,12 @@ PRESETS: dict[str, Config] = {
     # Large ThreeButtons maps: gamma near 1 (on 50x50 gamma 0.9 puts A1's values at yellow
     # near 0.9^70 ~ 6e-4, below the net's error), a replay as large as the budget (A1's rare
     # goal episodes left a 100k one too soon) and, on 50x50, --eps-restart (a late relearn
-    # had reset Q with epsilon at its floor) and 10-step QRM targets: with them learnt RMs
-    # first reached team success 1.0 at 700k transitions, one-step QRM never did in 2M
-    # (README, Larger maps).
+    # had reset Q with epsilon at its floor) and n-step QRM targets (5 on 25x25, 10 on
+    # 50x50): with them learnt RMs reach team success 1.0 (50x50: first at 700k
+    # transitions), where one-step QRM never did on 50x50 in 2M (README, Larger maps).
     "three-buttons-25": Config(task="three-buttons-25", steps=500_000, max_steps=2_500,
                                eval_max_steps=2_500, eps_decay=200_000, gamma=0.95,
-                               buffer_size=500_000, eval_every=10_000),
+                               buffer_size=500_000, eval_every=10_000, n_step=5),
     "three-buttons-50": Config(task="three-buttons-50", steps=2_000_000, max_steps=5_000,
                                eval_max_steps=5_000, eps_decay=500_000, n_envs=32,
                                gamma=0.99, buffer_size=2_000_000, eval_every=20_000,
