@@ -2,7 +2,7 @@
 
     python benchmarks/induction.py [--quick] [--timeout 120] [--peer-timeout S]
                                    [--cases NAME ...] [--no-peer] [--no-optimise]
-                                   [--prover CONFIG | none]
+                                   [--prover CONFIG | none] [--repeat K]
 
 Cases (``--cases`` takes names or shell patterns, e.g. ``'rand-*'``):
 
@@ -28,6 +28,12 @@ is equivalent to the truth on single-event labels (finite data need not force th
 minimal RM consistent with every trace may differ on traces never seen), and the peer
 dfa-identify on the same examples (goal traces accepted, incomplete rejected, one symbol
 per distinct label, empty labels stripped) with the speed-up of ours over it.
+
+Times are of single runs, except where a run takes under a second (``REPEAT_BELOW``): such
+cases are run ``--repeat`` times in all (default 5) on both sides, ours with a fresh
+inducer each time and the peer inside its process, and the fastest run counts (timeit's
+convention: the minimum is the run least disturbed by the rest of the machine). Below a
+millisecond a single run measures mostly cold caches, not the algorithm.
 
 ``--timeout`` is each case's time budget for ours (all solver calls together) and for the
 peer (killed after it; ``--peer-timeout`` sets the peer's apart). The peer
@@ -64,6 +70,7 @@ PEER_VENV = HERE / "peers" / "venv"
 PEER_RUNNER = HERE / "peer_dfa_identify.py"
 RANDOM_PROPS = {4: 6, 6: 7, 8: 8, 10: 9, 12: 10}
 MAX_STATES = 16
+REPEAT_BELOW = 1.0  # seconds: faster cases are timed as the best of --repeat runs
 GLOBAL_WALK_BIAS = 0.35  # the global RMs need 6+ events in order: steer the walks harder
 COLUMNS = ("case", "episodes/walks", "traces (goal/all)", "tree", "states (truth/learnt)", "calls",
            "s per call (n:s)", "total s", "equivalent", "dfa-identify s (states)", "speed-up")
@@ -111,15 +118,20 @@ def log(msg: str) -> None:
 
 
 # -- ours --------------------------------------------------------------------------------------
-def learn(traces: TraceSet, propositions: tuple[str, ...], budget: float, optimise: bool,
-          prover: str | None = None, symmetry: str = "bfs"
-          ) -> tuple[RewardMachine | None, str, list, int]:
-    """LearnRM with ``budget`` seconds for the whole case: ``(rm, status, calls, tree
-    nodes)``. One state count per ``Inducer.learn`` call (``max_states`` raised by one each
-    time), so every call gets the time left; the inducer keeps the examples between them."""
+def inducer_for(traces: TraceSet, propositions: tuple[str, ...], budget: float,
+                optimise: bool, prover: str | None = None, symmetry: str = "bfs") -> Inducer:
+    """A fresh inducer with ``traces`` added (not timed: Algorithm 1 adds traces as they
+    come, and the peer's examples are likewise prepared before its clock starts)."""
     inducer = Inducer(propositions, max_states=2, timeout=budget, optimise=optimise,
                       prover=prover, symmetry=symmetry)
     inducer.add(traces)
+    return inducer
+
+
+def learn(inducer: Inducer, budget: float) -> tuple[RewardMachine | None, str, list, int]:
+    """LearnRM with ``budget`` seconds for the whole case: ``(rm, status, calls, tree
+    nodes)``. One state count per ``Inducer.learn`` call (``max_states`` raised by one each
+    time), so every call gets the time left; the inducer keeps the examples between them."""
     calls: list = []
     while True:
         res = inducer.learn()
@@ -160,22 +172,42 @@ def warm_up() -> None:
 
 
 def _secs(seconds: float) -> str:
-    """Seconds with two decimals, or four below 0.01 s (the direct two-state calls)."""
-    return f"{seconds:.2f}" if seconds >= 0.01 else f"{seconds:.4f}"
+    """Seconds with two decimals, four below 0.01 s (the direct two-state calls), and in
+    scientific notation below 0.0001 s."""
+    if seconds >= 0.01:
+        return f"{seconds:.2f}"
+    return f"{seconds:.4f}" if seconds >= 1e-4 else f"{seconds:.1e}"
 
 
 def run_ours(case: Case, traces: TraceSet, budget: float, optimise: bool,
-             prover: str | None = None, symmetry: str = "bfs") -> dict:
-    learnt, status, calls, tree = learn(traces, case.truth.propositions, budget, optimise,
-                                        prover, symmetry)
+             prover: str | None = None, symmetry: str = "bfs", repeat: int = 1) -> dict:
+    def fresh() -> Inducer:
+        return inducer_for(traces, case.truth.propositions, budget, optimise, prover, symmetry)
+
+    learnt, status, calls, tree = learn(fresh(), budget)
     seconds = sum(c.seconds for c in calls)
+    runs = 1
+    if learnt is not None and seconds < REPEAT_BELOW and repeat > 1:
+        # the same work again on fresh inducers, back to back as the peer's repeats
+        inducers = [fresh() for _ in range(repeat - 1)]
+        gc.collect()
+        gc.disable()  # as timeit: no collection inside the timed runs
+        try:
+            for inducer in inducers:
+                again = learn(inducer, budget)[2]
+                runs += 1
+                if sum(c.seconds for c in again) < seconds:
+                    calls, seconds = again, sum(c.seconds for c in again)
+        finally:
+            gc.enable()
     if learnt is None:
         states, equiv = f"{case.truth.n_states} / ?", f"- ({status})"
     else:
         states = f"{case.truth.n_states} / {learnt.n_states}"
         equiv = "yes" if equivalent(learnt, case.truth, labels="events")[0] else "no"
     per_call = " ".join(f"{c.n_states}:{_secs(c.seconds)}{_mark(c)}" for c in calls)
-    log(f"[{case.name}] ours: {status}, states {states}, {seconds:.2f} s")
+    best = f", best of {runs}" if runs > 1 else ""
+    log(f"[{case.name}] ours: {status}, states {states}, {_secs(seconds)} s{best}")
     return {"tree": str(tree), "states": states, "calls": str(len(calls)),
             "per_call": per_call, "total": _secs(seconds), "equivalent": equiv,
             "_seconds": seconds, "_ok": learnt is not None}
@@ -215,9 +247,11 @@ def peer_examples(traces: TraceSet) -> dict[str, list[list[str]]]:
     return {"accepting": words(traces.goal), "rejecting": words(traces.incomplete)}
 
 
-def run_peer(python: Path, traces: TraceSet, timeout: float) -> tuple[str, float | None]:
-    """``(cell text, seconds or None)`` of dfa-identify on the examples of ``traces``."""
-    data = json.dumps(peer_examples(traces))
+def run_peer(python: Path, traces: TraceSet, timeout: float, repeat: int = 1
+             ) -> tuple[str, float | None]:
+    """``(cell text, seconds or None)`` of dfa-identify on the examples of ``traces`` (the
+    best of ``repeat`` runs if its first takes under ``REPEAT_BELOW``)."""
+    data = json.dumps({**peer_examples(traces), "repeat": repeat, "repeat_below": REPEAT_BELOW})
     env = {**os.environ, "PYTHONHASHSEED": "0"}
     try:
         out = subprocess.run([str(python), str(PEER_RUNNER)], input=data, text=True,
@@ -259,6 +293,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--timeout", type=float, default=120.0, help="seconds per case")
     ap.add_argument("--peer-timeout", type=float, help="seconds per case for dfa-identify "
                     "(default: --timeout)")
+    ap.add_argument("--repeat", type=int, default=5, help="runs of a case that takes under "
+                    f"{REPEAT_BELOW:g} s, on both sides; the fastest counts (default 5)")
     ap.add_argument("--cases", nargs="+", metavar="NAME", help="case names or patterns")
     ap.add_argument("--no-peer", action="store_true", help="skip dfa-identify")
     ap.add_argument("--no-optimise", dest="optimise", action="store_false",
@@ -273,6 +309,8 @@ def main(argv: list[str] | None = None) -> None:
                     "(states in breadth-first order of the RM, the default) or first-use "
                     "(in order of first use by the prefix-tree nodes)")
     args = ap.parse_args(argv)
+    if args.repeat < 1:
+        ap.error(f"--repeat must be >= 1, got {args.repeat}")
     prover = None if args.prover == "none" else args.prover
     peer_timeout = args.timeout if args.peer_timeout is None else args.peer_timeout
     torch.set_num_threads(1)
@@ -291,10 +329,11 @@ def main(argv: list[str] | None = None) -> None:
         log(f"[{case.name}] {case.episodes} episodes or walks -> {len(traces.goal)} goal / "
             f"{len(traces)} traces in {time.perf_counter() - t0:.1f} s")
         gc.collect()  # not inside the timed calls: making the traces left garbage behind
-        ours = run_ours(case, traces, args.timeout, args.optimise, prover, args.symmetry)
+        ours = run_ours(case, traces, args.timeout, args.optimise, prover, args.symmetry,
+                        args.repeat)
         peer, speedup = "unavailable", "-"
         if python is not None:
-            peer, peer_s = run_peer(python, traces, peer_timeout)
+            peer, peer_s = run_peer(python, traces, peer_timeout, args.repeat)
             log(f"[{case.name}] dfa-identify: {peer}")
             speedup = _speedup(ours["_seconds"] if ours["_ok"] else None, peer_s,
                                peer_timeout if peer.startswith("timeout") else None)

@@ -6,12 +6,14 @@ Runs inside the peer's own venv (``benchmarks/peers/venv``, made by
 ``benchmarks/induction.py``), never in the project's: dfa-identify pins versions the project
 must not inherit. Reads ``{"accepting": [[symbol, ...], ...], "rejecting": [...]}`` from
 stdin (a symbol is any string; here one per distinct non-empty label) and prints
-``{"states": n, "seconds": s}`` (``states`` is null if no DFA was found). The parent enforces
-the timeout by killing this process.
+``{"states": n, "seconds": s}`` (``states`` is null if no DFA was found). With ``"repeat": k``
+(and ``"repeat_below": s``), a first run under ``s`` seconds is followed by k - 1 more and
+``seconds`` is the fastest. The parent enforces the timeout by killing this process.
 """
 
 from __future__ import annotations
 
+import gc
 import json
 import sys
 import time
@@ -29,6 +31,14 @@ def main() -> None:
     t0 = time.perf_counter()
     dfa = find_dfa(accepting=accepting, rejecting=rejecting)
     seconds = time.perf_counter() - t0
+    if seconds < data.get("repeat_below", 0.0):
+        gc.collect()
+        gc.disable()  # as timeit: no collection inside the timed runs
+        for _ in range(data.get("repeat", 1) - 1):
+            t0 = time.perf_counter()
+            find_dfa(accepting=accepting, rejecting=rejecting)
+            seconds = min(seconds, time.perf_counter() - t0)
+        gc.enable()
     states = None if dfa is None else len(dfa.states())
     json.dump({"states": states, "seconds": seconds}, sys.stdout)
     print()

@@ -75,6 +75,37 @@ def test_invalid_states_and_propositions() -> None:
         rm_with(states=("u0", "u 1", "uA"))
 
 
+def test_errors_are_not_cached() -> None:
+    # formulas and name tuples are checked once and cached; a bad one must fail every time
+    for _ in range(2):
+        with pytest.raises(RMError, match="contradictory formula"):
+            Edge("u0", "u1", ("a", "!a"))
+        with pytest.raises(RMError, match="duplicate proposition 'a'"):
+            RewardMachine(("a", "a"), ("u0", "uA"), "u0", "uA", ())
+    with pytest.raises(RMError, match="invalid literal"):  # unhashable: the uncached check
+        Edge("u0", "u1", (["a"],))  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("formula", [None, "a", "b & a", "c & !a & b"])
+def test_single_edge_equals_the_checked_constructor(formula: str | None) -> None:
+    edge = None if formula is None else Edge("u0", "uA", formula)
+    fast = RewardMachine.single_edge(PROPS, edge)
+    checked = RewardMachine(PROPS, ("u0", "uA"), "u0", "uA", () if edge is None else (edge,))
+    assert fast == checked and hash(fast) == hash(checked)
+    assert fast._index == checked._index and fast._out == checked._out
+    for label in ({"a"}, {"a", "b"}, {"a", "b", "c"}, set()):
+        assert fast.step("u0", label) == checked.step("u0", label)
+
+
+def test_single_edge_checks_its_input() -> None:
+    with pytest.raises(RMError, match="not an edge u0 -> uA"):
+        RewardMachine.single_edge(PROPS, Edge("u0", "u1", "a"))
+    with pytest.raises(RMError, match="not an edge u0 -> uA"):
+        RewardMachine.single_edge(PROPS, Edge("u0", "uA", "zz"))
+    with pytest.raises(RMError, match="invalid proposition name"):
+        RewardMachine.single_edge(("a b",), None)
+
+
 def test_contradicting_edges_are_deterministic() -> None:
     rm = rm_with(Edge("u0", "u1", "a & !b"), Edge("u0", "uA", "b & !a"))
     assert rm.delta_u("u0", {"a"}) == "u1"

@@ -37,42 +37,48 @@ def two_state(tree: PrefixTree, propositions: Sequence[str]
     the unique two-state RM with the fewest edges, then literals; None: undecided here
     (smallest formulas tie, or too many candidates)."""
     props = tuple(propositions)
+    parent, via, labels = tree.parent, tree.via, tree.labels
     # labels on the root paths of incomplete traces: phi may be contained in none of them
     blocked: set[int] = set()
     seen: set[int] = set()
     for node in tree.reject:
         while node > 0 and node not in seen:
             seen.add(node)
-            blocked.add(tree.via[node])
-            node = tree.parent[node]
+            blocked.add(via[node])
+            node = parent[node]
     # each goal node's labels that could contain phi (those not blocked)
-    free = {i: tree.labels[i] for i in range(len(tree.labels)) if i not in blocked}
     options = []
     for node in tree.accept:
-        ids = {tree.via[c] for c in tree.path(node)} & free.keys()
+        ids = set()
+        while node > 0:
+            ids.add(via[node])
+            node = parent[node]
+        ids -= blocked
         if not ids:
             return False, None  # every label of this goal trace is on an incomplete one
         options.append(ids)
     if not options:  # no goal trace: the RM without edges (0 edges, the optimum)
         return True, _machine(props, None)
-    blocked_labels = [tree.labels[i] for i in blocked]
+    blocked_labels = [labels[i] for i in blocked]
     base = min(options, key=len)
-    for size in range(1, max(len(free[i]) for i in base) + 1):
-        candidates = {frozenset(c) for i in base if len(free[i]) >= size
-                      for c in combinations(free[i], size)}  # only a unique fit matters
+    for size in range(1, max(len(labels[i]) for i in base) + 1):
+        candidates = {frozenset(c) for i in base
+                      for c in combinations(labels[i], size)}  # only a unique fit matters
         if len(candidates) > MAX_CANDIDATES:
             return None
-        fits = [phi for phi in candidates
-                if not any(phi <= lab for lab in blocked_labels)
-                and all(any(phi <= free[i] for i in ids) for ids in options)]
-        if len(fits) == 1:
-            return True, _machine(props, fits[0])
-        if fits:
-            return None  # a tie: clingo chooses
+        fit = None
+        for phi in candidates:
+            if any(phi <= lab for lab in blocked_labels) or not all(
+                    any(phi <= labels[i] for i in ids) for ids in options):
+                continue
+            if fit is not None:
+                return None  # a tie: clingo chooses
+            fit = phi
+        if fit is not None:
+            return True, _machine(props, fit)
     return False, None
 
 
 def _machine(props: tuple[str, ...], phi: frozenset[str] | None) -> RewardMachine:
-    edges = () if phi is None else (Edge("u0", "uA", tuple(sorted(phi))),)
-    return RewardMachine(propositions=props, states=("u0", "uA"), u0="u0", uA="uA",
-                         edges=edges)
+    edge = None if phi is None else Edge("u0", "uA", tuple(phi))  # Edge sorts phi
+    return RewardMachine.single_edge(props, edge)

@@ -30,12 +30,13 @@ from __future__ import annotations
 import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
-from functools import cache
+from functools import cache, lru_cache
 
 from deeprm.rm.errors import RMError, name_list, unknown
 
 Label = frozenset[str]
 NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+CACHE_SIZE = 4096  # checked formulas and name tuples kept (RMs are built often, from few)
 
 
 @cache
@@ -65,6 +66,31 @@ def parse_literal(literal: str) -> tuple[str, bool]:
     return name, positive
 
 
+@lru_cache(maxsize=CACHE_SIZE)
+def _canonical_formula(literals: tuple[str, ...]
+                       ) -> tuple[tuple[str, ...], frozenset[str], frozenset[str]]:
+    """``(formula, positives, negatives)`` of a conjunction given as literals: positive
+    literals, then negated ones, each in natural order, without duplicates; RMError if it is
+    empty, contradictory or has no positive literal (errors are not cached)."""
+    parsed = [parse_literal(lit) for lit in literals]
+    pos = frozenset(n for n, positive in parsed if positive)
+    neg = frozenset(n for n, positive in parsed if not positive)
+    if not parsed:
+        raise RMError("empty formula")
+    if pos & neg:
+        p = min(pos & neg, key=natural_key)
+        raise RMError(f"contradictory formula ({p} and !{p})")
+    if not pos:
+        raise RMError(
+            f"formula '{' & '.join(lit.strip() for lit in literals)}' has no positive literal "
+            "(every edge needs one, so that the empty label never moves an RM)"
+        )
+    formula = tuple(sorted(pos, key=natural_key)) + tuple(
+        "!" + n for n in sorted(neg, key=natural_key)
+    )
+    return formula, pos, neg
+
+
 @dataclass(frozen=True)
 class Edge:
     """An edge ``src -> dst`` taken when the label satisfies ``formula``.
@@ -81,27 +107,16 @@ class Edge:
     negatives: frozenset[str] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        if isinstance(self.formula, str):
-            literals = self.formula.split("&") if self.formula.strip() else []
+        formula = self.formula
+        if isinstance(formula, str):
+            literals = tuple(formula.split("&")) if formula.strip() else ()
         else:
-            literals = list(self.formula)
-        parsed = [parse_literal(lit) for lit in literals]
-        pos = frozenset(n for n, positive in parsed if positive)
-        neg = frozenset(n for n, positive in parsed if not positive)
-        if not parsed:
-            raise RMError("empty formula")
-        if pos & neg:
-            p = min(pos & neg, key=natural_key)
-            raise RMError(f"contradictory formula ({p} and !{p})")
-        if not pos:
-            raise RMError(
-                f"formula '{' & '.join(lit.strip() for lit in literals)}' has no positive literal "
-                "(every edge needs one, so that the empty label never moves an RM)"
-            )
-        formula = tuple(sorted(pos, key=natural_key)) + tuple(
-            "!" + n for n in sorted(neg, key=natural_key)
-        )
-        object.__setattr__(self, "formula", formula)
+            literals = formula if type(formula) is tuple else tuple(formula)
+        try:  # RMs are built often (decoding, projection), mostly from a few formulas
+            canonical, pos, neg = _canonical_formula(literals)
+        except TypeError:  # an unhashable literal: the uncached check names it
+            canonical, pos, neg = _canonical_formula.__wrapped__(literals)
+        object.__setattr__(self, "formula", canonical)
         object.__setattr__(self, "positives", pos)
         object.__setattr__(self, "negatives", neg)
 
@@ -143,30 +158,39 @@ class RewardMachine:
         props = self._names("proposition", self.propositions)
         states = self._names("state", self.states)
         index = {s: i for i, s in enumerate(states)}
-        for name, value in (("initial", self.u0), ("final", self.uA)):
-            if value not in index:
-                raise RMError(f"{name} state: {unknown('state', value, states)}", field=name)
-        if self.u0 == self.uA:
-            raise RMError(f"the initial and final states must differ ({self.u0})", field="final")
-        out: dict[str, list[Edge]] = {s: [] for s in states}
-        known = set(props)
-        for edge in self.edges:
-            self._check_edge(edge, index, known, props)
-            for other in out[edge.src]:
-                if edge.overlaps(other):
-                    raise RMError(
-                        f"non-deterministic: edges '{other}' and '{edge}' leave {edge.src} and "
-                        "a label can satisfy both (make one formula negate a positive literal "
-                        "of the other)",
-                        edges=(other, edge),
-                    )
-            out[edge.src].append(edge)
-        edges = tuple(sorted(self.edges, key=lambda e: (index[e.src], index[e.dst], e.formula)))
-        object.__setattr__(self, "propositions", props)
-        object.__setattr__(self, "states", states)
-        object.__setattr__(self, "edges", edges)
-        object.__setattr__(self, "_index", index)
-        object.__setattr__(self, "_out", {s: tuple(es) for s, es in out.items()})
+        u0, uA = self.u0, self.uA
+        if u0 not in index or uA not in index:
+            name, value = ("initial", u0) if u0 not in index else ("final", uA)
+            raise RMError(f"{name} state: {unknown('state', value, states)}", field=name)
+        if u0 == uA:
+            raise RMError(f"the initial and final states must differ ({u0})", field="final")
+        edges = self.edges
+        if edges:
+            out: dict[str, list[Edge]] = {s: [] for s in states}
+            known = set(props)
+            for edge in edges:
+                self._check_edge(edge, index, known, props)
+                for other in out[edge.src]:
+                    if edge.overlaps(other):
+                        raise RMError(
+                            f"non-deterministic: edges '{other}' and '{edge}' leave {edge.src} "
+                            "and a label can satisfy both (make one formula negate a positive "
+                            "literal of the other)",
+                            edges=(other, edge),
+                        )
+                out[edge.src].append(edge)
+            if len(edges) > 1:
+                edges = tuple(sorted(edges, key=lambda e: (index[e.src], index[e.dst],
+                                                           e.formula)))
+            out_ = {s: tuple(es) for s, es in out.items()}
+        else:
+            edges, out_ = (), dict.fromkeys(states, ())
+        set_ = object.__setattr__  # the dataclass is frozen
+        set_(self, "propositions", props)
+        set_(self, "states", states)
+        set_(self, "edges", edges)
+        set_(self, "_index", index)
+        set_(self, "_out", out_)
 
     @staticmethod
     def _names(kind: str, names: Sequence[str]) -> tuple[str, ...]:
@@ -174,13 +198,11 @@ class RewardMachine:
             raise RMError(
                 f"{kind}s: expected a sequence of names, got the string {names!r}", field=f"{kind}s"
             )
-        seen: set[str] = set()
-        for name in names:
-            check_name(kind, name, f"{kind}s")
-            if name in seen:
-                raise RMError(f"duplicate {kind} {name!r}", field=f"{kind}s")
-            seen.add(name)
-        return tuple(names)
+        names = tuple(names)
+        try:
+            return _checked_names(kind, names)
+        except TypeError:  # an unhashable name: the uncached check names it
+            return _checked_names.__wrapped__(kind, names)
 
     def _check_edge(
         self, edge: Edge, index: dict[str, int], known: set[str], props: tuple[str, ...]
@@ -190,15 +212,32 @@ class RewardMachine:
         for end in (edge.src, edge.dst):
             if end not in index:
                 raise RMError(unknown("state", end, tuple(index)), edges=(edge,))
-        for name in sorted(edge.positives | edge.negatives, key=natural_key):
-            if name not in known:
-                raise RMError(
-                    f"edge '{edge}': {unknown('proposition', name, props)}", edges=(edge,)
-                )
+        if not (edge.positives <= known and edge.negatives <= known):
+            name = min((edge.positives | edge.negatives) - known, key=natural_key)
+            raise RMError(f"edge '{edge}': {unknown('proposition', name, props)}", edges=(edge,))
         if edge.src == self.uA:
             raise RMError(f"edge '{edge}' leaves the final state {self.uA}", edges=(edge,))
         if edge.src == edge.dst:
             raise RMError(f"self-loop edge '{edge}' (staying is implicit)", edges=(edge,))
+
+    @classmethod
+    def single_edge(cls, propositions: tuple[str, ...], edge: Edge | None) -> RewardMachine:
+        """The RM {u0, uA} with at most the one edge ``u0 -> uA`` (a two-state RM learnt
+        without a solver). Valid by construction once the names are (checked), so it skips
+        the general constructor's determinism and structure checks: LearnRM's most common
+        call returns it, in microseconds."""
+        props = cls._names("proposition", propositions)
+        if edge is not None and not (edge.src == "u0" and edge.dst == "uA"
+                                     and edge.positives | edge.negatives <= set(props)):
+            raise RMError(f"single_edge: '{edge}' is not an edge u0 -> uA over {props}")
+        rm = object.__new__(cls)
+        set_ = object.__setattr__  # the dataclass is frozen
+        edges = () if edge is None else (edge,)
+        for name, value in (("propositions", props), ("states", ("u0", "uA")), ("u0", "u0"),
+                            ("uA", "uA"), ("edges", edges), ("_index", {"u0": 0, "uA": 1}),
+                            ("_out", {"u0": edges, "uA": ()})):
+            set_(rm, name, value)
+        return rm
 
     @classmethod
     def trivial(cls, propositions: Sequence[str]) -> RewardMachine:
@@ -283,3 +322,16 @@ class RewardMachine:
             f"RewardMachine(states={self.n_states}, edges={len(self.edges)}, "
             f"propositions={self.propositions!r})"
         )
+
+
+@lru_cache(maxsize=CACHE_SIZE)
+def _checked_names(kind: str, names: tuple[str, ...]) -> tuple[str, ...]:
+    """``names`` if all are valid and distinct, else RMError (errors are not cached; an RM is
+    built over the same few name tuples again and again)."""
+    seen: set[str] = set()
+    for name in names:
+        check_name(kind, name, f"{kind}s")
+        if name in seen:
+            raise RMError(f"duplicate {kind} {name!r}", field=f"{kind}s")
+        seen.add(name)
+    return names
