@@ -32,7 +32,8 @@ from typing import NoReturn
 
 from deeprm.rm.errors import RMError, unknown
 from deeprm.rm.events import from_event_transitions, require_event_rm
-from deeprm.rm.machine import NAME_RE, RewardMachine
+from deeprm.rm.machine import RewardMachine
+from deeprm.rm.names import NAME_RE
 
 _TUPLE_RE = re.compile(
     r"\(\s*(\d+)\s*,\s*(\d+)\s*,\s*(['\"])(?P<event>[^'\"]*)\3\s*,\s*(?P<reward>[^)\s]+)\s*\)\Z"

@@ -27,69 +27,13 @@ proposition order, and the reward is collected if uA is entered at any point.
 
 from __future__ import annotations
 
-import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
-from functools import cache, lru_cache
 
 from deeprm.rm.errors import RMError, name_list, unknown
+from deeprm.rm.names import canonical_formula, checked_names, natural_key
 
 Label = frozenset[str]
-NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
-CACHE_SIZE = 4096  # checked formulas and name tuples kept (RMs are built often, from few)
-
-
-@cache
-def natural_key(name: str) -> tuple[str | int, ...]:
-    """Sort key that orders ``r2`` before ``r10``."""
-    return tuple(int(c) if i % 2 else c for i, c in enumerate(re.split(r"(\d+)", name)))
-
-
-def check_name(kind: str, name: object, field_name: str | None = None) -> str:
-    """``name`` if it is a valid state/proposition name (an identifier), else RMError."""
-    if not isinstance(name, str) or not NAME_RE.match(name):
-        raise RMError(
-            f"invalid {kind} name {name!r} (expected letters, digits and _)", field=field_name
-        )
-    return name
-
-
-def parse_literal(literal: str) -> tuple[str, bool]:
-    """``"!p"`` -> ``("p", False)``, ``"p"`` -> ``("p", True)``."""
-    if not isinstance(literal, str):
-        raise RMError(f"invalid literal {literal!r} (expected a string 'p' or '!p')")
-    literal = literal.strip()
-    positive = not literal.startswith("!")
-    name = literal if positive else literal[1:].strip()
-    if not NAME_RE.match(name):
-        raise RMError(f"invalid literal {literal!r} (expected 'p' or '!p')")
-    return name, positive
-
-
-@lru_cache(maxsize=CACHE_SIZE)
-def _canonical_formula(literals: tuple[str, ...]
-                       ) -> tuple[tuple[str, ...], frozenset[str], frozenset[str]]:
-    """``(formula, positives, negatives)`` of a conjunction given as literals: positive
-    literals, then negated ones, each in natural order, without duplicates; RMError if it is
-    empty, contradictory or has no positive literal (errors are not cached)."""
-    parsed = [parse_literal(lit) for lit in literals]
-    pos = frozenset(n for n, positive in parsed if positive)
-    neg = frozenset(n for n, positive in parsed if not positive)
-    if not parsed:
-        raise RMError("empty formula")
-    if pos & neg:
-        p = min(pos & neg, key=natural_key)
-        raise RMError(f"contradictory formula ({p} and !{p})")
-    if not pos:
-        raise RMError(
-            f"formula '{' & '.join(lit.strip() for lit in literals)}' has no positive literal "
-            "(every edge needs one, so that the empty label never moves an RM)"
-        )
-    formula = tuple(sorted(pos, key=natural_key)) + tuple(
-        "!" + n for n in sorted(neg, key=natural_key)
-    )
-    return formula, pos, neg
-
 
 @dataclass(frozen=True)
 class Edge:
@@ -113,9 +57,9 @@ class Edge:
         else:
             literals = formula if type(formula) is tuple else tuple(formula)
         try:  # RMs are built often (decoding, projection), mostly from a few formulas
-            canonical, pos, neg = _canonical_formula(literals)
+            canonical, pos, neg = canonical_formula(literals)
         except TypeError:  # an unhashable literal: the uncached check names it
-            canonical, pos, neg = _canonical_formula.__wrapped__(literals)
+            canonical, pos, neg = canonical_formula.__wrapped__(literals)
         object.__setattr__(self, "formula", canonical)
         object.__setattr__(self, "positives", pos)
         object.__setattr__(self, "negatives", neg)
@@ -200,9 +144,9 @@ class RewardMachine:
             )
         names = tuple(names)
         try:
-            return _checked_names(kind, names)
+            return checked_names(kind, names)
         except TypeError:  # an unhashable name: the uncached check names it
-            return _checked_names.__wrapped__(kind, names)
+            return checked_names.__wrapped__(kind, names)
 
     def _check_edge(
         self, edge: Edge, index: dict[str, int], known: set[str], props: tuple[str, ...]
@@ -322,16 +266,3 @@ class RewardMachine:
             f"RewardMachine(states={self.n_states}, edges={len(self.edges)}, "
             f"propositions={self.propositions!r})"
         )
-
-
-@lru_cache(maxsize=CACHE_SIZE)
-def _checked_names(kind: str, names: tuple[str, ...]) -> tuple[str, ...]:
-    """``names`` if all are valid and distinct, else RMError (errors are not cached; an RM is
-    built over the same few name tuples again and again)."""
-    seen: set[str] = set()
-    for name in names:
-        check_name(kind, name, f"{kind}s")
-        if name in seen:
-            raise RMError(f"duplicate {kind} {name!r}", field=f"{kind}s")
-        seen.add(name)
-    return names
