@@ -118,6 +118,9 @@ def test_edges_are_stored_canonically() -> None:
     assert rm_with(e2, e1) == rm_with(e1, e2)
     assert rm_with(e2, e1).edges == (e1, e2)
     assert hash(rm_with(e2, e1)) == hash(rm_with(e1, e2))
+    one = RewardMachine(list(PROPS), ["u0", "uA"], "u0", "uA", [Edge("u0", "uA", "a")])
+    assert isinstance(one.edges, tuple) and isinstance(one.states, tuple)
+    assert one == RewardMachine(PROPS, ("u0", "uA"), "u0", "uA", (Edge("u0", "uA", "a"),))
 
 
 def test_delta_u_and_delta_r() -> None:

@@ -108,7 +108,7 @@ class RewardMachine:
             raise RMError(f"{name} state: {unknown('state', value, states)}", field=name)
         if u0 == uA:
             raise RMError(f"the initial and final states must differ ({u0})", field="final")
-        edges = self.edges
+        edges = tuple(self.edges)
         if edges:
             out: dict[str, list[Edge]] = {s: [] for s in states}
             known = set(props)
