@@ -30,10 +30,11 @@ dfa-identify on the same examples (goal traces accepted, incomplete rejected, on
 per distinct label, empty labels stripped) with the speed-up of ours over it.
 
 Times are of single runs, except where a run takes under a second (``REPEAT_BELOW``): such
-cases are run ``--repeat`` times in all (default 5) on both sides, ours with a fresh
-inducer each time and the peer inside its process, and the fastest run counts (timeit's
-convention: the minimum is the run least disturbed by the rest of the machine). Below a
-millisecond a single run measures mostly cold caches, not the algorithm.
+cases are run ``--repeat`` times in all (default 20) on both sides, ours on a fresh
+inducer each time and the peer inside its process, back to back, and the fastest run
+counts (as timeit: the minimum is the run least disturbed by the rest of the machine).
+Below a millisecond a single run measures mostly cold caches, not the algorithm: on tb-a1
+ours took 9-14 us as the best of 5 and 6.1-6.5 us as the best of 20, over four runs each.
 
 ``--timeout`` is each case's time budget for ours (all solver calls together) and for the
 peer (killed after it; ``--peer-timeout`` sets the peer's apart). The peer
@@ -71,6 +72,7 @@ PEER_RUNNER = HERE / "peer_dfa_identify.py"
 RANDOM_PROPS = {4: 6, 6: 7, 8: 8, 10: 9, 12: 10}
 MAX_STATES = 16
 REPEAT_BELOW = 1.0  # seconds: faster cases are timed as the best of --repeat runs
+TIME_FLOOR = 1e-6  # seconds: the least time a speed-up divides by (a microsecond)
 GLOBAL_WALK_BIAS = 0.35  # the global RMs need 6+ events in order: steer the walks harder
 COLUMNS = ("case", "episodes/walks", "traces (goal/all)", "tree", "states (truth/learnt)", "calls",
            "s per call (n:s)", "total s", "equivalent", "dfa-identify s (states)", "speed-up")
@@ -188,13 +190,17 @@ def run_ours(case: Case, traces: TraceSet, budget: float, optimise: bool,
     seconds = sum(c.seconds for c in calls)
     runs = 1
     if learnt is not None and seconds < REPEAT_BELOW and repeat > 1:
-        # the same work again on fresh inducers, back to back as the peer's repeats
+        # the same work again on fresh inducers, back to back as the peer's repeats; they
+        # get the distinct stripped traces, the same examples (the inducer strips and
+        # de-duplicates them itself), so that making them is cheap
+        traces = TraceSet(traces.propositions, goal={strip_empty(t) for t in traces.goal},
+                          incomplete={strip_empty(t) for t in traces.incomplete})
         inducers = [fresh() for _ in range(repeat - 1)]
         gc.collect()
         gc.disable()  # as timeit: no collection inside the timed runs
         try:
-            for inducer in inducers:
-                again = learn(inducer, budget)[2]
+            while inducers:
+                again = learn(inducers.pop(), budget)[2]  # dropped after: frees its solver
                 runs += 1
                 if sum(c.seconds for c in again) < seconds:
                     calls, seconds = again, sum(c.seconds for c in again)
@@ -251,7 +257,8 @@ def run_peer(python: Path, traces: TraceSet, timeout: float, repeat: int = 1
              ) -> tuple[str, float | None]:
     """``(cell text, seconds or None)`` of dfa-identify on the examples of ``traces`` (the
     best of ``repeat`` runs if its first takes under ``REPEAT_BELOW``)."""
-    data = json.dumps({**peer_examples(traces), "repeat": repeat, "repeat_below": REPEAT_BELOW})
+    data = json.dumps({**peer_examples(traces), "repeat": repeat, "repeat_below": REPEAT_BELOW,
+                       "repeat_budget": timeout / 2})  # repeats never run into the timeout
     env = {**os.environ, "PYTHONHASHSEED": "0"}
     try:
         out = subprocess.run([str(python), str(PEER_RUNNER)], input=data, text=True,
@@ -272,11 +279,11 @@ def _speedup(ours: float | None, peer: float | None, peer_timeout: float | None)
     if ours is None:
         return "-"
     if peer is not None:
-        ratio = peer / max(ours, 1e-5)
+        ratio = peer / max(ours, TIME_FLOOR)
         return f"{ratio:.0f}x" if ratio >= 10 else f"{ratio:.1f}x"
     if peer_timeout is None or peer_timeout <= ours:
         return "-"  # no bound: the peer was stopped before ours finished
-    bound = peer_timeout / max(ours, 1e-5)
+    bound = peer_timeout / max(ours, TIME_FLOOR)
     return f">{math.floor(bound)}x" if bound >= 10 else f">{math.floor(bound * 10) / 10:g}x"
 
 
@@ -293,8 +300,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--timeout", type=float, default=120.0, help="seconds per case")
     ap.add_argument("--peer-timeout", type=float, help="seconds per case for dfa-identify "
                     "(default: --timeout)")
-    ap.add_argument("--repeat", type=int, default=5, help="runs of a case that takes under "
-                    f"{REPEAT_BELOW:g} s, on both sides; the fastest counts (default 5)")
+    ap.add_argument("--repeat", type=int, default=20, help="runs of a case that takes under "
+                    f"{REPEAT_BELOW:g} s, on both sides; the fastest counts (default 20)")
     ap.add_argument("--cases", nargs="+", metavar="NAME", help="case names or patterns")
     ap.add_argument("--no-peer", action="store_true", help="skip dfa-identify")
     ap.add_argument("--no-optimise", dest="optimise", action="store_false",

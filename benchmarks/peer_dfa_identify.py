@@ -7,8 +7,9 @@ Runs inside the peer's own venv (``benchmarks/peers/venv``, made by
 must not inherit. Reads ``{"accepting": [[symbol, ...], ...], "rejecting": [...]}`` from
 stdin (a symbol is any string; here one per distinct non-empty label) and prints
 ``{"states": n, "seconds": s}`` (``states`` is null if no DFA was found). With ``"repeat": k``
-(and ``"repeat_below": s``), a first run under ``s`` seconds is followed by k - 1 more and
-``seconds`` is the fastest. The parent enforces the timeout by killing this process.
+(and ``"repeat_below": s``), a first run under ``s`` seconds is followed by up to k - 1 more
+(as many as fit in ``"repeat_budget"`` seconds) and ``seconds`` is the fastest. The parent
+enforces the timeout by killing this process.
 """
 
 from __future__ import annotations
@@ -34,8 +35,11 @@ def main() -> None:
     if seconds < data.get("repeat_below", 0.0):
         gc.collect()
         gc.disable()  # as timeit: no collection inside the timed runs
+        end = time.perf_counter() + data.get("repeat_budget", float("inf"))
         for _ in range(data.get("repeat", 1) - 1):
             t0 = time.perf_counter()
+            if t0 + seconds > end:
+                break  # stay well inside the parent's timeout
             find_dfa(accepting=accepting, rejecting=rejecting)
             seconds = min(seconds, time.perf_counter() - t0)
         gc.enable()

@@ -172,15 +172,14 @@ class RewardMachine:
         call returns it, in microseconds."""
         props = cls._names("proposition", propositions)
         if edge is not None and not (edge.src == "u0" and edge.dst == "uA"
-                                     and edge.positives | edge.negatives <= set(props)):
+                                     and edge.positives.issubset(props)
+                                     and edge.negatives.issubset(props)):
             raise RMError(f"single_edge: '{edge}' is not an edge u0 -> uA over {props}")
-        rm = object.__new__(cls)
-        set_ = object.__setattr__  # the dataclass is frozen
         edges = () if edge is None else (edge,)
-        for name, value in (("propositions", props), ("states", ("u0", "uA")), ("u0", "u0"),
-                            ("uA", "uA"), ("edges", edges), ("_index", {"u0": 0, "uA": 1}),
-                            ("_out", {"u0": edges, "uA": ()})):
-            set_(rm, name, value)
+        rm = object.__new__(cls)
+        rm.__dict__.update(propositions=props, states=("u0", "uA"), u0="u0", uA="uA",
+                           edges=edges, _index={"u0": 0, "uA": 1},
+                           _out={"u0": edges, "uA": ()})  # frozen: the fields set directly
         return rm
 
     @classmethod
