@@ -202,8 +202,8 @@ def run_ours(case: Case, traces: TraceSet, budget: float, optimise: bool,
             while inducers:
                 again = learn(inducers.pop(), budget)[2]  # dropped after: frees its solver
                 runs += 1
-                if sum(c.seconds for c in again) < seconds:
-                    calls, seconds = again, sum(c.seconds for c in again)
+                if (t := sum(c.seconds for c in again)) < seconds:
+                    calls, seconds = again, t
         finally:
             gc.enable()
     if learnt is None:

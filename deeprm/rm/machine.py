@@ -56,10 +56,7 @@ class Edge:
             literals = tuple(formula.split("&")) if formula.strip() else ()
         else:
             literals = formula if type(formula) is tuple else tuple(formula)
-        try:  # RMs are built often (decoding, projection), mostly from a few formulas
-            canonical, pos, neg = canonical_formula(literals)
-        except TypeError:  # an unhashable literal: the uncached check names it
-            canonical, pos, neg = canonical_formula.__wrapped__(literals)
+        canonical, pos, neg = canonical_formula(literals)  # cached: RMs are built often
         object.__setattr__(self, "formula", canonical)
         object.__setattr__(self, "positives", pos)
         object.__setattr__(self, "negatives", neg)
@@ -142,11 +139,7 @@ class RewardMachine:
             raise RMError(
                 f"{kind}s: expected a sequence of names, got the string {names!r}", field=f"{kind}s"
             )
-        names = tuple(names)
-        try:
-            return checked_names(kind, names)
-        except TypeError:  # an unhashable name: the uncached check names it
-            return checked_names.__wrapped__(kind, names)
+        return checked_names(kind, tuple(names))
 
     def _check_edge(
         self, edge: Edge, index: dict[str, int], known: set[str], props: tuple[str, ...]

@@ -9,12 +9,30 @@ proposition tuples and formulas, and these checks were most of its construction 
 from __future__ import annotations
 
 import re
-from functools import cache, lru_cache
+from collections.abc import Callable
+from functools import cache, lru_cache, wraps
+from typing import TypeVar
 
 from deeprm.rm.errors import RMError
 
 NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 CACHE_SIZE = 4096  # checked formulas and name tuples kept (RMs are built often, from few)
+T = TypeVar("T")
+
+
+def _cached(check: Callable[..., T]) -> Callable[..., T]:
+    """``check`` behind an LRU cache; unhashable arguments (which ``check`` then rejects with
+    its RMError) go around it."""
+    cached = lru_cache(maxsize=CACHE_SIZE)(check)
+
+    @wraps(check)
+    def call(*args: object) -> T:
+        try:
+            return cached(*args)
+        except TypeError:
+            return check(*args)
+
+    return call
 
 
 @cache
@@ -44,7 +62,7 @@ def parse_literal(literal: str) -> tuple[str, bool]:
     return name, positive
 
 
-@lru_cache(maxsize=CACHE_SIZE)
+@_cached
 def canonical_formula(literals: tuple[str, ...]
                        ) -> tuple[tuple[str, ...], frozenset[str], frozenset[str]]:
     """``(formula, positives, negatives)`` of a conjunction given as literals: positive
@@ -69,7 +87,7 @@ def canonical_formula(literals: tuple[str, ...]
     return formula, pos, neg
 
 
-@lru_cache(maxsize=CACHE_SIZE)
+@_cached
 def checked_names(kind: str, names: tuple[str, ...]) -> tuple[str, ...]:
     """``names`` if all are valid and distinct, else RMError (errors are not cached; an RM is
     built over the same few name tuples again and again)."""
