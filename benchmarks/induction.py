@@ -220,26 +220,28 @@ def run_ours(case: Case, traces: TraceSet, budget: float, optimise: bool,
 
 
 # -- the peer ----------------------------------------------------------------------------------
-def peer_python() -> tuple[Path | None, str]:
-    """The peer venv's python (created and installed on first use), or None and why not."""
-    python = PEER_VENV / "bin" / "python"
-    if python.exists() and _has_peer(python):
+def peer_python(venv: Path = PEER_VENV, package: str = "dfa-identify",
+                module: str = "dfa_identify") -> tuple[Path | None, str]:
+    """The python of a peer's own venv with ``package`` installed (created on first use),
+    or None and why not."""
+    python = venv / "bin" / "python"
+    if python.exists() and _imports(python, module):
         return python, ""
-    log(f"creating {PEER_VENV} and installing dfa-identify (once) ...")
+    log(f"creating {venv} and installing {package} (once) ...")
     try:
-        subprocess.run([sys.executable, "-m", "venv", str(PEER_VENV)], check=True,
+        subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True,
                        capture_output=True, text=True, timeout=300)
-        subprocess.run([str(python), "-m", "pip", "install", "-q", "dfa-identify"], check=True,
+        subprocess.run([str(python), "-m", "pip", "install", "-q", package], check=True,
                        capture_output=True, text=True, timeout=900)
     except subprocess.CalledProcessError as e:
-        return None, f"pip could not install dfa-identify: {(e.stderr or '').strip()[-300:]}"
+        return None, f"pip could not install {package}: {(e.stderr or '').strip()[-300:]}"
     except (OSError, subprocess.TimeoutExpired) as e:
-        return None, f"could not set up the dfa-identify venv: {e}"
-    return (python, "") if _has_peer(python) else (None, "dfa-identify does not import")
+        return None, f"could not set up the {package} venv: {e}"
+    return (python, "") if _imports(python, module) else (None, f"{module} does not import")
 
 
-def _has_peer(python: Path) -> bool:
-    probe = subprocess.run([str(python), "-c", "import dfa_identify"], capture_output=True)
+def _imports(python: Path, module: str) -> bool:
+    probe = subprocess.run([str(python), "-c", f"import {module}"], capture_output=True)
     return probe.returncode == 0
 
 

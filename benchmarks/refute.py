@@ -1,0 +1,133 @@
+"""Where LearnRM's time goes: one state count of a case, decided by clingo and by CaDiCaL.
+
+    python benchmarks/refute.py --cases rand-10-s1 [--states 8 9] [--timeout 600]
+                                [--solver cadical195] [--no-clingo] [--no-sat]
+
+Minimality costs a proof that one state fewer cannot fit the traces; near the true size
+that proof is where the time goes (README, Learning reward machines). This asks the same
+question, "is there an RM with n states?", on all of a case's examples at each given state
+count (default: the truth's size minus one) twice, with a timeout each:
+
+* clingo: one solver on ``rm.lp`` (:class:`deeprm.induction.solver.Solver`, as LearnRM's
+  solver on all examples, without optimisation), with clasp's own conflict count;
+* an independent plain-SAT encoding of the same question (``peer_cadical.py``) solved by
+  CaDiCaL through python-sat, in its own venv (``benchmarks/peers/sat-venv``, created on
+  first use; never a dependency of ``deeprm``). It covers traces whose labels are single
+  events (every ``rand-*`` and ``*-walk`` case of ``benchmarks/induction.py``).
+
+Times are of the search alone (clingo's grounding and the CNF's construction excluded).
+
+Both sides answering the same is a check of the encoding; a SAT solver needing as long as
+clingo says the proof is hard in itself, not an artefact of our encoding or of clasp.
+Cases are those of ``benchmarks/induction.py``. Progress goes to stderr, the table to stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import fnmatch
+import json
+import subprocess
+import sys
+import time
+
+from induction import HERE, cases, log, peer_python  # benchmarks/induction.py
+
+from deeprm.induction.inducer import Inducer
+from deeprm.induction.solver import Solver
+from deeprm.induction.tree import PrefixTree
+
+SAT_VENV = HERE / "peers" / "sat-venv"
+SAT_RUNNER = HERE / "peer_cadical.py"
+COLUMNS = ("case", "tree", "states", "clingo", "clingo conflicts", "CaDiCaL", "CaDiCaL conflicts")
+
+
+def event_tree(tree: PrefixTree, propositions: tuple[str, ...]) -> dict:
+    """The tree as ``peer_cadical.py`` reads it; an error unless every label is one event."""
+    multi = [sorted(lab) for lab in tree.labels if len(lab) != 1]
+    if multi:
+        raise ValueError(f"the plain-SAT encoding covers single-event labels only; this case "
+                         f"has labels such as {multi[0]}")
+    index = {p: i for i, p in enumerate(propositions)}
+    via = [-1] + [index[next(iter(tree.labels[tree.via[c]]))] for c in range(1, tree.n_nodes)]
+    return {"parent": tree.parent, "via": via, "accept": sorted(tree.accept),
+            "events": len(propositions)}
+
+
+def answer(sat: bool | None, seconds: float, timeout: float) -> str:
+    if sat is None:
+        return f"timeout ({timeout:.0f} s)"
+    return f"{'SAT' if sat else 'UNSAT'} in {seconds:.2f} s"
+
+
+def run_clingo(inducer: Inducer, n: int, timeout: float) -> tuple[str, str]:
+    solver = Solver(inducer, n)
+    solver.ground(inducer.tree.examples())
+    t0 = time.perf_counter()  # the search only, as on the CaDiCaL side
+    sat, _, _ = solver.solve(t0 + timeout, False, None)
+    conflicts = int(solver.ctl.statistics["solving"]["solvers"]["conflicts"])
+    return answer(sat, time.perf_counter() - t0, timeout), f"{conflicts:,}"
+
+
+def run_sat(python, problem: dict, n: int, solver: str, timeout: float) -> tuple[str, str]:
+    data = json.dumps({**problem, "n": n, "solver": solver})
+    try:
+        out = subprocess.run([str(python), str(SAT_RUNNER)], input=data, text=True,
+                             capture_output=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return answer(None, timeout, timeout), "-"
+    if out.returncode != 0:
+        last = (out.stderr.strip().splitlines() or ["?"])[-1]
+        return f"error: {last[:60]}", "-"
+    res = json.loads(out.stdout)
+    conflicts = "-" if res["conflicts"] is None else f"{res['conflicts']:,}"
+    return answer(res["sat"], res["seconds"], timeout), conflicts
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--cases", nargs="+", required=True, help="names or shell patterns")
+    ap.add_argument("--states", nargs="+", type=int,
+                    help="state counts to decide (default: the truth's size minus one)")
+    ap.add_argument("--timeout", type=float, default=600.0, help="seconds per call and side")
+    ap.add_argument("--solver", default="cadical195", help="python-sat solver name")
+    ap.add_argument("--no-clingo", action="store_true")
+    ap.add_argument("--no-sat", action="store_true")
+    args = ap.parse_args(argv)
+    if args.states and min(args.states) < 2:
+        ap.error("--states must be at least 2 (u0 and uA)")
+    chosen = [c for c in cases(False) if any(fnmatch.fnmatch(c.name, p) for p in args.cases)]
+    if not chosen:
+        ap.error(f"no case matches {' '.join(args.cases)}")
+    python = None
+    if not args.no_sat:
+        python, why = peer_python(SAT_VENV, "python-sat", "pysat")
+        if python is None:
+            log(f"CaDiCaL unavailable: {why}")
+    rows = []
+    for case in chosen:
+        inducer = Inducer(case.truth.propositions)
+        inducer.add(case.make())
+        problem = None
+        if python is not None:
+            try:
+                problem = event_tree(inducer.tree, inducer.propositions)
+            except ValueError as e:
+                log(f"[{case.name}] CaDiCaL skipped: {e}")
+        for n in args.states or [len(case.truth.states) - 1]:
+            log(f"[{case.name}] {n} states ...")
+            ours = ("skipped", "-") if args.no_clingo else run_clingo(inducer, n, args.timeout)
+            log(f"[{case.name}] {n} states, clingo: {ours[0]} ({ours[1]} conflicts)")
+            peer = ("unavailable", "-") if problem is None else run_sat(
+                python, problem, n, args.solver, args.timeout)
+            log(f"[{case.name}] {n} states, {args.solver}: {peer[0]} ({peer[1]} conflicts)")
+            rows.append([case.name, str(inducer.tree.n_nodes), str(n), *ours, *peer])
+    print("| " + " | ".join(COLUMNS) + " |")
+    print("|" + "|".join("---" for _ in COLUMNS) + "|")
+    for r in rows:
+        print("| " + " | ".join(r) + " |")
+    sys.stdout.flush()
+
+
+if __name__ == "__main__":
+    main()
