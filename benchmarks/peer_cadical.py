@@ -19,13 +19,16 @@ make two edges with different events exclusive), so
 * ``x(v, u)``: prefix-tree node ``v`` is in state ``u``: exactly one; the root in u0; goal
   nodes in uA (the last state), every other node not in uA (uA is absorbing);
 * ``x(p, u) & d(u, a, w) -> x(c, w)`` for every tree edge ``p -a-> c``;
-* symmetry breaking as rm.lp's ``firstuse = 1``: u1 .. u(n-2) are numbered in order of first
-  use along the node order (value precedence).
+* symmetry breaking as rm.lp's: ``"bfs"`` (its default) numbers u1 .. u(n-2) in
+  breadth-first order of the RM (a state's parent is its smallest predecessor; parents
+  non-decreasing; siblings ordered by their edge's event; unused states last, without
+  edges), ``"first-use"`` in order of first use along the node order (value precedence).
 
 Reads ``{"parent": [...], "via": [...], "accept": [...], "events": k, "n": n,
-"solver": name}`` (``parent[c]``, ``via[c]``: node ``c``'s parent and event index; node 0
-is the root) and prints ``{"sat": bool, "seconds": s, "conflicts": c, "vars": v,
-"clauses": m}``. The parent process enforces the timeout by killing this one.
+"symmetry": "bfs" | "first-use", "solver": name}`` (``parent[c]``, ``via[c]``: node
+``c``'s parent and event index; node 0 is the root) and prints ``{"sat": bool, "seconds":
+s, "conflicts": c, "vars": v, "clauses": m}``. The parent process enforces the timeout by
+killing this one.
 """
 
 from __future__ import annotations
@@ -35,7 +38,8 @@ import sys
 import time
 
 
-def encode(parent: list[int], via: list[int], accept: set[int], k: int, n: int):
+def encode(parent: list[int], via: list[int], accept: set[int], k: int, n: int,
+           symmetry: str = "bfs"):
     """The CNF (a list of clauses) and its variable pool for ``n`` states."""
     from pysat.card import CardEnc, EncType
     from pysat.formula import IDPool
@@ -76,10 +80,58 @@ def encode(parent: list[int], via: list[int], accept: set[int], k: int, n: int):
                     clauses.append([-x(p, u), -d(u, a, w)])  # c's kind forbids w
                 else:
                     clauses.append([-x(p, u), -d(u, a, w), x(c, w)])
-    # value precedence: y(i, u) = some node among the first i + 1 non-goal nodes is in u
-    order = [v for v in range(nodes) if v not in accept]
+    if symmetry == "bfs":
+        clauses += bfs_order(pool, d, k, n)
+    elif symmetry == "first-use":
+        clauses += first_use_order(pool, x, [v for v in range(nodes) if v not in accept], n)
+    else:
+        raise ValueError(f"symmetry must be bfs or first-use, got {symmetry!r}")
+    return clauses, pool
 
-    def y(i: int, u: int) -> int:
+
+def bfs_order(pool, d, k: int, n: int) -> list[list[int]]:
+    """rm.lp's ``firstuse = 0`` over the non-final states 1 .. n-2."""
+    inner = range(n - 1)
+    clauses = []
+
+    def t(u: int, w: int) -> int:  # some event takes u to w
+        return pool.id(("t", u, w))
+
+    def par(w: int, u: int) -> int:  # u is w's smallest predecessor
+        return pool.id(("par", w, u))
+
+    def used(w: int) -> int:
+        return pool.id(("used", w))
+
+    for u in inner:
+        for w in inner:
+            if u != w:
+                events = [d(u, a, w) for a in range(k)]
+                clauses += [[-t(u, w)] + events] + [[-e, t(u, w)] for e in events]
+    for w in range(1, n - 1):
+        for u in range(w):
+            clauses += [[-par(w, u), t(u, w)], [par(w, u), -t(u, w)] + [t(j, w) for j in range(u)]]
+            clauses += [[-par(w, u), -t(j, w)] for j in range(u)]
+        clauses += [[-used(w)] + [par(w, u) for u in range(w)]]
+        clauses += [[used(w), -par(w, u)] for u in range(w)]
+        # an unused state has no edges in or out, and the states after it are unused too
+        clauses += [[used(w), d(w, a, w)] for a in range(k)]
+        clauses += [[used(w), -t(j, w)] for j in inner if j != w]
+        if w + 1 < n - 1:
+            clauses.append([used(w), -used(w + 1)])
+            for u in range(w):
+                clauses += [[-par(w, u), -par(w + 1, j)] for j in range(u)]  # parents ordered
+                clauses += [[-par(w, u), -par(w + 1, u), -d(u, a, w), -d(u, b, w + 1)]
+                            for a in range(k) for b in range(a)]  # siblings by event
+    return clauses
+
+
+def first_use_order(pool, x, order: list[int], n: int) -> list[list[int]]:
+    """rm.lp's ``firstuse = 1``: a node of ``order`` may be in u > 1 only if an earlier one
+    is in u - 1."""
+    clauses = []
+
+    def y(i: int, u: int) -> int:  # some node among order[: i + 1] is in u
         return pool.id(("y", i, u))
 
     for i, v in enumerate(order):
@@ -91,7 +143,7 @@ def encode(parent: list[int], via: list[int], accept: set[int], k: int, n: int):
                 clauses.append([-y(i, u), x(v, u)])
             if u > 1:
                 clauses.append([-x(v, u)] + ([y(i - 1, u - 1)] if i else []))
-    return clauses, pool
+    return clauses
 
 
 def main() -> None:
@@ -99,7 +151,7 @@ def main() -> None:
 
     data = json.load(sys.stdin)
     clauses, pool = encode(data["parent"], data["via"], set(data["accept"]), data["events"],
-                           data["n"])
+                           data["n"], data.get("symmetry", "bfs"))
     t0 = time.perf_counter()
     with Solver(name=data.get("solver", "cadical195"), bootstrap_with=clauses) as solver:
         sat = solver.solve()

@@ -1,7 +1,8 @@
 """Where LearnRM's time goes: one state count of a case, decided by clingo and by CaDiCaL.
 
     python benchmarks/refute.py --cases rand-10-s1 [--states 8 9] [--timeout 600]
-                                [--solver cadical195] [--no-clingo] [--no-sat]
+                                [--symmetry bfs | first-use] [--solver cadical195]
+                                [--no-clingo] [--no-sat]
 
 Minimality costs a proof that one state fewer cannot fit the traces; near the true size
 that proof is where the time goes (README, Learning reward machines). This asks the same
@@ -14,6 +15,9 @@ count (default: the truth's size minus one) twice, with a timeout each:
   CaDiCaL through python-sat, in its own venv (``benchmarks/peers/sat-venv``, created on
   first use; never a dependency of ``deeprm``). It covers traces whose labels are single
   events (every ``rand-*`` and ``*-walk`` case of ``benchmarks/induction.py``).
+
+Both sides break the symmetry of the states' names the same way (``--symmetry``: rm.lp's
+breadth-first order, the inducer's default, or its first-use order).
 
 Times are of the search alone (clingo's grounding and the CNF's construction excluded).
 
@@ -33,7 +37,7 @@ import time
 
 from induction import HERE, cases, log, peer_python  # benchmarks/induction.py
 
-from deeprm.induction.inducer import Inducer
+from deeprm.induction.inducer import SYMMETRY, Inducer
 from deeprm.induction.solver import Solver
 from deeprm.induction.tree import PrefixTree
 
@@ -69,8 +73,9 @@ def run_clingo(inducer: Inducer, n: int, timeout: float) -> tuple[str, str]:
     return answer(sat, time.perf_counter() - t0, timeout), f"{conflicts:,}"
 
 
-def run_sat(python, problem: dict, n: int, solver: str, timeout: float) -> tuple[str, str]:
-    data = json.dumps({**problem, "n": n, "solver": solver})
+def run_sat(python, problem: dict, n: int, solver: str, symmetry: str, timeout: float
+            ) -> tuple[str, str]:
+    data = json.dumps({**problem, "n": n, "solver": solver, "symmetry": symmetry})
     try:
         out = subprocess.run([str(python), str(SAT_RUNNER)], input=data, text=True,
                              capture_output=True, timeout=timeout)
@@ -90,6 +95,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--states", nargs="+", type=int,
                     help="state counts to decide (default: the truth's size minus one)")
     ap.add_argument("--timeout", type=float, default=600.0, help="seconds per call and side")
+    ap.add_argument("--symmetry", choices=SYMMETRY, default="bfs",
+                    help="symmetry breaking on both sides (rm.lp's)")
     ap.add_argument("--solver", default="cadical195", help="python-sat solver name")
     ap.add_argument("--no-clingo", action="store_true")
     ap.add_argument("--no-sat", action="store_true")
@@ -106,7 +113,7 @@ def main(argv: list[str] | None = None) -> None:
             log(f"CaDiCaL unavailable: {why}")
     rows = []
     for case in chosen:
-        inducer = Inducer(case.truth.propositions)
+        inducer = Inducer(case.truth.propositions, symmetry=args.symmetry)
         inducer.add(case.make())
         problem = None
         if python is not None:
@@ -119,7 +126,7 @@ def main(argv: list[str] | None = None) -> None:
             ours = ("skipped", "-") if args.no_clingo else run_clingo(inducer, n, args.timeout)
             log(f"[{case.name}] {n} states, clingo: {ours[0]} ({ours[1]} conflicts)")
             peer = ("unavailable", "-") if problem is None else run_sat(
-                python, problem, n, args.solver, args.timeout)
+                python, problem, n, args.solver, args.symmetry, args.timeout)
             log(f"[{case.name}] {n} states, {args.solver}: {peer[0]} ({peer[1]} conflicts)")
             rows.append([case.name, str(inducer.tree.n_nodes), str(n), *ours, *peer])
     print("| " + " | ".join(COLUMNS) + " |")
