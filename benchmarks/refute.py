@@ -32,10 +32,10 @@ import argparse
 import fnmatch
 import json
 import subprocess
-import sys
 import time
+from pathlib import Path
 
-from induction import HERE, cases, log, peer_python  # benchmarks/induction.py
+from induction import HERE, cases, log, peer_python, table  # benchmarks/induction.py
 
 from deeprm.induction.inducer import SYMMETRY, Inducer
 from deeprm.induction.solver import Solver
@@ -73,7 +73,7 @@ def run_clingo(inducer: Inducer, n: int, timeout: float) -> tuple[str, str]:
     return answer(sat, time.perf_counter() - t0, timeout), f"{conflicts:,}"
 
 
-def run_sat(python, problem: dict, n: int, solver: str, symmetry: str, timeout: float
+def run_sat(python: Path, problem: dict, n: int, solver: str, symmetry: str, timeout: float
             ) -> tuple[str, str]:
     data = json.dumps({**problem, "n": n, "solver": solver, "symmetry": symmetry})
     try:
@@ -129,11 +129,7 @@ def main(argv: list[str] | None = None) -> None:
                 python, problem, n, args.solver, args.symmetry, args.timeout)
             log(f"[{case.name}] {n} states, {args.solver}: {peer[0]} ({peer[1]} conflicts)")
             rows.append([case.name, str(inducer.tree.n_nodes), str(n), *ours, *peer])
-    print("| " + " | ".join(COLUMNS) + " |")
-    print("|" + "|".join("---" for _ in COLUMNS) + "|")
-    for r in rows:
-        print("| " + " | ".join(r) + " |")
-    sys.stdout.flush()
+    print(table(rows, COLUMNS), flush=True)
 
 
 if __name__ == "__main__":
