@@ -3,6 +3,7 @@
     python benchmarks/induction.py [--quick] [--timeout 120] [--peer-timeout S]
                                    [--cases NAME ...] [--no-peer] [--no-optimise]
                                    [--prover CONFIG | none] [--repeat K]
+                                   [--seeds N]
 
 Cases (``--cases`` takes names or shell patterns, e.g. ``'rand-*'``):
 
@@ -11,8 +12,10 @@ Cases (``--cases`` takes names or shell patterns, e.g. ``'rand-*'``):
   (:func:`~deeprm.induction.collect.collect_isolated`);
 * ``tb-global``, ``rv-global``: the global RMs (8 states each) from team episodes under the
   noisy sub-goal policy (:func:`~deeprm.induction.collect.collect_team`);
-* ``rand-<n>-s<seed>``: random minimal RMs of n states over 6-10 propositions, from 500
-  label walks each (:func:`~deeprm.induction.collect.random_rm`, ``rm_walk_traces``);
+* ``rand-<n>-s<seed>``: random minimal RMs of n states over 6-10 propositions (``--seeds``
+  of them per size, default 2), from 500 label walks each
+  (:func:`~deeprm.induction.collect.random_rm`, ``rm_walk_traces``); a table per size
+  follows the cases (how many learnt within the budget, median and largest seconds);
 * ``<task RM>-walk`` (e.g. ``tb-global-walk``): the same ground-truth RMs from label walks
   (``rm_walk_traces``) instead of episodes. The envs gate every event by the task's progress,
   so in their traces the sub-task's last event (``g``, ``br``, ``g_i``) occurs only at the
@@ -88,7 +91,9 @@ class Case:
     make: Callable[[], TraceSet]
 
 
-def cases(quick: bool) -> list[Case]:
+def cases(quick: bool, seeds: int | None = None) -> list[Case]:
+    """The benchmark's cases; ``seeds`` random RMs per size (default: 1 with ``quick``,
+    else 2)."""
     iso, team, walks = (100, 2000, 1000) if quick else (300, 10000, 3000)
     out, walk_cases = [], []
     for task, map_name, n, prefix in (("three-buttons", "three-buttons", 3, "tb"),
@@ -104,9 +109,9 @@ def cases(quick: bool) -> list[Case]:
                         lambda m=m: collect_team(m, team, seed=0)))
         walk_cases.append(Case(f"{prefix}-global-walk", glob, walks, lambda rm=glob: (
             rm_walk_traces(rm, walks, p_goal_bias=GLOBAL_WALK_BIAS, seed=0))))
-    sizes, seeds = ((4, 6, 8), (0,)) if quick else ((4, 6, 8, 10, 12), (0, 1))
+    sizes = (4, 6, 8) if quick else (4, 6, 8, 10, 12)
     for size in sizes:
-        for seed in seeds:
+        for seed in range(seeds or (1 if quick else 2)):
             rm = random_rm(size, RANDOM_PROPS[size], seed)
             out.append(Case(f"rand-{size}-s{seed}", rm, 500,
                             lambda rm=rm, seed=seed: rm_walk_traces(rm, 500, seed=seed)))
@@ -289,6 +294,30 @@ def _speedup(ours: float | None, peer: float | None, peer_timeout: float | None)
     return f">{math.floor(bound)}x" if bound >= 10 else f">{math.floor(bound * 10) / 10:g}x"
 
 
+SIZE_COLUMNS = ("states", "cases", "learnt", "learnt = truth's size", "median s", "max s")
+
+
+def per_size(runs: list[tuple[int, dict]]) -> list[list[str]]:
+    """One row per truth size: cases, how many were learnt within the budget, how many of
+    those have the truth's state count (finite data may allow fewer), and the median and
+    largest seconds, timeouts counted as infinitely slow (so a median "timeout" means half
+    or more ran out)."""
+    rows = []
+    for size in sorted({n for n, _ in runs}):
+        mine = [r for n, r in runs if n == size]
+        secs = sorted(r["_seconds"] if r["_ok"] else math.inf for r in mine)
+        learnt = [r for r in mine if r["_ok"]]
+        same = sum(r["states"].endswith(f"/ {size}") for r in learnt)
+        mid = len(secs) // 2
+        median = secs[mid] if len(secs) % 2 else (secs[mid - 1] + secs[mid]) / 2
+
+        def show(x: float) -> str:
+            return "timeout" if math.isinf(x) else _secs(x)
+        rows.append([str(size), str(len(mine)), str(len(learnt)), str(same), show(median),
+                     show(secs[-1])])
+    return rows
+
+
 # -- table -------------------------------------------------------------------------------------
 def table(rows: list[list[str]], columns: tuple[str, ...] = COLUMNS) -> str:
     lines = ["| " + " | ".join(columns) + " |", "|" + "|".join("---" for _ in columns) + "|"]
@@ -305,6 +334,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--repeat", type=int, default=20, help="runs of a case that takes under "
                     f"{REPEAT_BELOW:g} s, on both sides; the fastest counts (default 20)")
     ap.add_argument("--cases", nargs="+", metavar="NAME", help="case names or patterns")
+    ap.add_argument("--seeds", type=int, help="random RMs per size, rand-<n>-s0 .. "
+                    "s<seeds-1> (default 2; 1 with --quick)")
     ap.add_argument("--no-peer", action="store_true", help="skip dfa-identify")
     ap.add_argument("--no-optimise", dest="optimise", action="store_false",
                     help="take the first RM with the fewest states, without minimising its "
@@ -320,18 +351,20 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     if args.repeat < 1:
         ap.error(f"--repeat must be >= 1, got {args.repeat}")
+    if args.seeds is not None and args.seeds < 1:
+        ap.error(f"--seeds must be >= 1, got {args.seeds}")
     prover = None if args.prover == "none" else args.prover
     peer_timeout = args.timeout if args.peer_timeout is None else args.peer_timeout
     torch.set_num_threads(1)
     warm_up()
-    selected = [c for c in cases(args.quick)
+    selected = [c for c in cases(args.quick, args.seeds)
                 if not args.cases or any(fnmatch.fnmatch(c.name, p) for p in args.cases)]
     if not selected:
         ap.error(f"no case matches {' '.join(args.cases)}")
     python, why = (None, "skipped (--no-peer)") if args.no_peer else peer_python()
     if python is None:
         log(f"dfa-identify unavailable: {why}")
-    rows = []
+    rows, random_runs = [], []
     for case in selected:
         t0 = time.perf_counter()
         traces = case.make()
@@ -349,7 +382,13 @@ def main(argv: list[str] | None = None) -> None:
         rows.append([case.name, str(case.episodes), f"{len(traces.goal)}/{len(traces)}",
                      ours["tree"], ours["states"], ours["calls"], ours["per_call"],
                      ours["total"], ours["equivalent"], peer, speedup])
+        if case.name.startswith("rand-"):
+            random_runs.append((case.truth.n_states, ours))
     print(table(rows))
+    if random_runs:
+        print(f"\nRandom RMs per size ({args.timeout:g} s budget each; a timeout counts as "
+              "slower than any learnt run):\n")
+        print(table(per_size(random_runs), SIZE_COLUMNS))
     if python is None:
         print(f"\ndfa-identify: {why}")
 

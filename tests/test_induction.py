@@ -192,3 +192,15 @@ def test_cli(tmp_path, capsys):
     bad = tmp_path / "bad.jsonl"
     bad.write_text("not json\n")
     assert cli([str(bad)]) == 2 and "bad.jsonl:1: not valid JSON" in capsys.readouterr().err
+
+
+def test_hand_over_to_all_examples_keeps_the_rm_minimal_and_consistent():
+    # slice_conflicts=1: every state count not settled without a conflict on the subset
+    # is handed over to the solver on all examples, which must settle it
+    ts = rm_walk_traces(TB_LOCAL[1], 300, seed=4)
+    default, handed = learn_rm(ts), learn_rm(ts, slice_conflicts=1)
+    assert handed.status == "ok"
+    assert handed.rm.n_states == default.rm.n_states == TB_LOCAL[1].n_states
+    assert [c.n_states for c in handed.calls] == [c.n_states for c in default.calls]
+    assert all(handed.rm.accepts(t) for t in ts.goal)
+    assert not any(handed.rm.accepts(t) for t in ts.incomplete)

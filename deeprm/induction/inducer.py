@@ -6,11 +6,14 @@ adds one state at a time until the encoding (``rm.lp``) is satisfiable, so the r
 minimal. At each state count the solver works on a *subset* of the examples that grows by
 counterexamples (``subset=True``): a subset is a relaxation, so "unsatisfiable" on it is
 final, and a model is accepted only once it classifies every trace correctly; otherwise the
-shortest misclassified traces join the subset and the solver continues. The subset lives in
-one clingo ``Control`` per state count and grows by multi-shot grounding (``incremental``):
-only new tree nodes are grounded and the solver keeps what it has learnt, also across calls
-as Algorithm 1 adds traces. Among minimal-state RMs clingo returns one with the fewest edges,
-then the fewest literals, on the subset (``optimise``).
+shortest misclassified traces join the subset and the solver continues. Near the hardness
+threshold the subset can stay satisfiable for many rounds: a round that needs more than
+``slice_conflicts`` conflicts hands the state count over to a solver on all examples, which
+settles it. The subset lives in one clingo ``Control`` per state count and grows by
+multi-shot grounding (``incremental``): only new tree nodes are grounded and the solver
+keeps what it has learnt, also across calls as Algorithm 1 adds traces. Among minimal-state
+RMs clingo returns one with the fewest edges, then the fewest literals, on the subset
+(``optimise``).
 
 With ``prover="trendy"`` (off by default: README, Learning reward machines), when a state
 count is not settled within the first slice of conflicts, a second solver (another clasp
@@ -176,13 +179,14 @@ class Inducer:
                 all_marks: list[int], prover: list[Prover]
                 ) -> tuple[CallStats, RewardMachine | None, int]:
         # Counterexample-guided rounds on the subset solver, searching for any model first
-        # (no optimisation). Near the hardness threshold the subset can stay satisfiable for
-        # many rounds, so the subset solver runs in slices of `slice` conflicts, alternating
-        # with a solver on all examples (started when first needed); the slices double. A
-        # conflict budget (not a time budget) keeps the outcome deterministic. Once a model
-        # fits every trace, optimise on the subset and check the optimum again. From the
-        # first slice on, the prover (``solver.Prover``) may end the count as UNSAT early.
-        rounds, optimising, batch, full = 0, self.noise > 0, self.batch, None
+        # (no optimisation), each round within `slice` conflicts. Near the hardness
+        # threshold the subset can stay satisfiable for many rounds; once a round uses up
+        # its slice, a solver on all examples takes the state count over and settles it
+        # (README: that beat alternating the two in doubling slices). A conflict budget
+        # (not a time budget) keeps the outcome deterministic. Once a model fits every
+        # trace, optimise on the subset and check the optimum again. From the first
+        # slice on, the prover (``solver.Prover``) may end the count as UNSAT early.
+        rounds, optimising, batch = 0, self.noise > 0, self.batch
         slice_ = self.slice_conflicts if self.subset else None
         fitting: RewardMachine | None = None  # the first model that fits every trace
 
@@ -196,19 +200,17 @@ class Inducer:
                                              refuted if prover else None)
             if sat is None and not optimising and slice_ is not None and not sub.timed_out \
                     and not refuted():
-                # the subset solver used up its slice: let the full solver have one
-                if self.prover and not prover:
+                # the subset solver used up its slice: a solver on all examples settles the
+                # count (unless the deadline or the prover comes first)
+                if self.prover:
                     prover.append(Prover(self, n, sub.maxpos, self.prover))
-                full = full or Solver(self, n, maxpos=sub.maxpos)
+                full = Solver(self, n, maxpos=sub.maxpos)
                 full.ground(all_marks)
-                fsat, fmodel, _ = full.solve(deadline, False, slice_, refuted)
-                slice_ *= 2
+                fsat, fmodel, _ = full.solve(deadline, False, None, refuted)
                 if fsat is False:
                     sat, finished = False, True
                 elif fsat:
                     sat, model, finished = True, fmodel, True
-                elif not full.timed_out and not refuted():
-                    continue
             stats = dict(rounds=rounds, solver_nodes=len(sub.nodes),
                          tree_nodes=self.tree.n_nodes, optimal=finished)
             if refuted() and not sat:  # the prover proved it: no RM with n states
