@@ -54,6 +54,7 @@ import gc
 import json
 import math
 import os
+import statistics
 import subprocess
 import sys
 import time
@@ -308,14 +309,13 @@ def per_size(runs: list[tuple[int, dict]]) -> list[list[str]]:
         secs = sorted(r["_seconds"] if r["_ok"] else math.inf for r in mine)
         learnt = [r for r in mine if r["_ok"]]
         same = sum(r["states"].endswith(f"/ {size}") for r in learnt)
-        mid = len(secs) // 2
-        median = secs[mid] if len(secs) % 2 else (secs[mid - 1] + secs[mid]) / 2
-
-        def show(x: float) -> str:
-            return "timeout" if math.isinf(x) else _secs(x)
-        rows.append([str(size), str(len(mine)), str(len(learnt)), str(same), show(median),
-                     show(secs[-1])])
+        rows.append([str(size), str(len(mine)), str(len(learnt)), str(same),
+                     _secs_or_timeout(statistics.median(secs)), _secs_or_timeout(secs[-1])])
     return rows
+
+
+def _secs_or_timeout(seconds: float) -> str:
+    return "timeout" if math.isinf(seconds) else _secs(seconds)
 
 
 # -- table -------------------------------------------------------------------------------------
