@@ -3,7 +3,8 @@
     python benchmarks/induction.py [--quick] [--timeout 120] [--peer-timeout S]
                                    [--cases NAME ...] [--no-peer] [--no-optimise]
                                    [--prover CONFIG | none] [--repeat K]
-                                   [--seeds N]
+                                   [--seeds N] [--symmetry bfs | first-use]
+                                   [--full-solver cadical | clingo]
 
 Cases (``--cases`` takes names or shell patterns, e.g. ``'rand-*'``):
 
@@ -66,7 +67,7 @@ import torch
 
 from deeprm.envs.named import get_map
 from deeprm.induction.collect import collect_isolated, collect_team, random_rm, rm_walk_traces
-from deeprm.induction.inducer import CLASP_CONFIGURATIONS, SYMMETRY, Inducer
+from deeprm.induction.inducer import CLASP_CONFIGURATIONS, FULL_SOLVERS, SYMMETRY, Inducer
 from deeprm.induction.traces import TraceSet, strip_empty
 from deeprm.rm import RewardMachine, equivalent, task_rms
 
@@ -127,11 +128,12 @@ def log(msg: str) -> None:
 
 # -- ours --------------------------------------------------------------------------------------
 def inducer_for(traces: TraceSet, propositions: tuple[str, ...], budget: float,
-                optimise: bool, prover: str | None = None, symmetry: str = "bfs") -> Inducer:
+                optimise: bool, **options) -> Inducer:
     """A fresh inducer with ``traces`` added (not timed: Algorithm 1 adds traces as they
-    come, and the peer's examples are likewise prepared before its clock starts)."""
+    come, and the peer's examples are likewise prepared before its clock starts).
+    ``options``: more of :class:`Inducer`'s keywords (prover, symmetry, full_solver)."""
     inducer = Inducer(propositions, max_states=2, timeout=budget, optimise=optimise,
-                      prover=prover, symmetry=symmetry)
+                      **options)
     inducer.add(traces)
     return inducer
 
@@ -187,10 +189,10 @@ def _secs(seconds: float) -> str:
     return f"{seconds:.4f}" if seconds >= 1e-4 else f"{seconds:.1e}"
 
 
-def run_ours(case: Case, traces: TraceSet, budget: float, optimise: bool,
-             prover: str | None = None, symmetry: str = "bfs", repeat: int = 1) -> dict:
+def run_ours(case: Case, traces: TraceSet, budget: float, optimise: bool, repeat: int = 1,
+             **options) -> dict:
     def fresh() -> Inducer:
-        return inducer_for(traces, case.truth.propositions, budget, optimise, prover, symmetry)
+        return inducer_for(traces, case.truth.propositions, budget, optimise, **options)
 
     learnt, status, calls, tree = learn(fresh(), budget)
     seconds = sum(c.seconds for c in calls)
@@ -348,6 +350,10 @@ def main(argv: list[str] | None = None) -> None:
                     help="the encoding's symmetry breaking (Inducer(symmetry=...)): bfs "
                     "(states in breadth-first order of the RM, the default) or first-use "
                     "(in order of first use by the prefix-tree nodes)")
+    ap.add_argument("--full-solver", default="cadical", choices=FULL_SOLVERS,
+                    help="who settles a state count handed over to all examples "
+                    "(Inducer(full_solver=...)): cadical (single-event traces; the default) "
+                    "or clingo")
     args = ap.parse_args(argv)
     if args.repeat < 1:
         ap.error(f"--repeat must be >= 1, got {args.repeat}")
@@ -371,8 +377,8 @@ def main(argv: list[str] | None = None) -> None:
         log(f"[{case.name}] {case.episodes} episodes or walks -> {len(traces.goal)} goal / "
             f"{len(traces)} traces in {time.perf_counter() - t0:.1f} s")
         gc.collect()  # not inside the timed calls: making the traces left garbage behind
-        ours = run_ours(case, traces, args.timeout, args.optimise, prover, args.symmetry,
-                        args.repeat)
+        ours = run_ours(case, traces, args.timeout, args.optimise, args.repeat, prover=prover,
+                        symmetry=args.symmetry, full_solver=args.full_solver)
         peer, speedup = "unavailable", "-"
         if python is not None:
             peer, peer_s = run_peer(python, traces, peer_timeout, args.repeat)

@@ -1,7 +1,7 @@
 """Where LearnRM's time goes: one state count of a case, decided by clingo and by CaDiCaL.
 
     python benchmarks/refute.py --cases rand-10-s1 [--states 8 9] [--timeout 600]
-                                [--symmetry bfs | first-use] [--solver cadical195]
+                                [--seeds N] [--symmetry bfs | first-use] [--solver cadical195]
                                 [--no-clingo] [--no-sat]
 
 Minimality costs a proof that one state fewer cannot fit the traces; near the true size
@@ -11,10 +11,10 @@ count (default: the truth's size minus one) twice, with a timeout each:
 
 * clingo: one solver on ``rm.lp`` (:class:`deeprm.induction.solver.Solver`, as LearnRM's
   solver on all examples, without optimisation), with clasp's own conflict count;
-* an independent plain-SAT encoding of the same question (``peer_cadical.py``) solved by
-  CaDiCaL through python-sat, in its own venv (``benchmarks/peers/sat-venv``, created on
-  first use; never a dependency of ``deeprm``). It covers traces whose labels are single
-  events (every ``rand-*`` and ``*-walk`` case of ``benchmarks/induction.py``).
+* an independent plain-SAT encoding of the same question (``deeprm.induction.sat``, LearnRM's
+  hand-over solver on single-event traces) solved by CaDiCaL through python-sat. It covers
+  traces whose labels are single events (every ``rand-*`` and ``*-walk`` case of
+  ``benchmarks/induction.py``).
 
 Both sides break the symmetry of the states' names the same way (``--symmetry``: rm.lp's
 breadth-first order, the inducer's default, or its first-use order).
@@ -30,32 +30,15 @@ from __future__ import annotations
 
 import argparse
 import fnmatch
-import json
-import subprocess
 import time
-from pathlib import Path
 
-from induction import HERE, cases, log, peer_python, table  # benchmarks/induction.py
+from induction import cases, log, table  # benchmarks/induction.py
 
+from deeprm.induction import sat
 from deeprm.induction.inducer import SYMMETRY, Inducer
 from deeprm.induction.solver import Solver
-from deeprm.induction.tree import PrefixTree
 
-SAT_VENV = HERE / "peers" / "sat-venv"
-SAT_RUNNER = HERE / "peer_cadical.py"
 COLUMNS = ("case", "tree", "states", "clingo", "clingo conflicts", "CaDiCaL", "CaDiCaL conflicts")
-
-
-def event_tree(tree: PrefixTree, propositions: tuple[str, ...]) -> dict:
-    """The tree as ``peer_cadical.py`` reads it; an error unless every label is one event."""
-    multi = [sorted(lab) for lab in tree.labels if len(lab) != 1]
-    if multi:
-        raise ValueError(f"the plain-SAT encoding covers single-event labels only; this case "
-                         f"has labels such as {multi[0]}")
-    index = {p: i for i, p in enumerate(propositions)}
-    via = [-1] + [index[next(iter(tree.labels[tree.via[c]]))] for c in range(1, tree.n_nodes)]
-    return {"parent": tree.parent, "via": via, "accept": sorted(tree.accept),
-            "events": len(propositions)}
 
 
 def answer(sat: bool | None, seconds: float, timeout: float) -> str:
@@ -73,18 +56,15 @@ def run_clingo(inducer: Inducer, n: int, timeout: float) -> tuple[str, str]:
     return answer(sat, time.perf_counter() - t0, timeout), f"{conflicts:,}"
 
 
-def run_sat(python: Path, problem: dict, n: int, solver: str, symmetry: str, timeout: float
+def run_sat(problem: dict, n: int, solver: str, symmetry: str, timeout: float
             ) -> tuple[str, str]:
-    data = json.dumps({**problem, "n": n, "solver": solver, "symmetry": symmetry})
     try:
-        out = subprocess.run([str(python), str(SAT_RUNNER)], input=data, text=True,
-                             capture_output=True, timeout=timeout)
-    except subprocess.TimeoutExpired:
+        res = sat.solve({**problem, "n": n, "solver": solver, "symmetry": symmetry},
+                        time.perf_counter() + timeout)
+    except RuntimeError as e:
+        return f"error: {str(e).rsplit(': ', 1)[-1][:60]}", "-"
+    if res is None:
         return answer(None, timeout, timeout), "-"
-    if out.returncode != 0:
-        last = (out.stderr.strip().splitlines() or ["?"])[-1]
-        return f"error: {last[:60]}", "-"
-    res = json.loads(out.stdout)
     conflicts = "-" if res["conflicts"] is None else f"{res['conflicts']:,}"
     return answer(res["sat"], res["seconds"], timeout), conflicts
 
@@ -98,35 +78,35 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--symmetry", choices=SYMMETRY, default="bfs",
                     help="symmetry breaking on both sides (rm.lp's)")
     ap.add_argument("--solver", default="cadical195", help="python-sat solver name")
+    ap.add_argument("--seeds", type=int, help="random RMs per size, as benchmarks/induction.py's "
+                    "--seeds (default 2)")
     ap.add_argument("--no-clingo", action="store_true")
     ap.add_argument("--no-sat", action="store_true")
     args = ap.parse_args(argv)
     if args.states and min(args.states) < 2:
         ap.error("--states must be at least 2 (u0 and uA)")
-    chosen = [c for c in cases(False) if any(fnmatch.fnmatch(c.name, p) for p in args.cases)]
+    if args.seeds is not None and args.seeds < 1:
+        ap.error(f"--seeds must be >= 1, got {args.seeds}")
+    chosen = [c for c in cases(False, args.seeds)
+              if any(fnmatch.fnmatch(c.name, p) for p in args.cases)]
     if not chosen:
         ap.error(f"no case matches {' '.join(args.cases)}")
-    python = None
-    if not args.no_sat:
-        python, why = peer_python(SAT_VENV, "python-sat", "pysat")
-        if python is None:
-            log(f"CaDiCaL unavailable: {why}")
     rows = []
     for case in chosen:
         inducer = Inducer(case.truth.propositions, symmetry=args.symmetry)
         inducer.add(case.make())
         problem = None
-        if python is not None:
+        if not args.no_sat:
             try:
-                problem = event_tree(inducer.tree, inducer.propositions)
+                problem = sat.event_problem(inducer.tree, inducer.propositions)
             except ValueError as e:
                 log(f"[{case.name}] CaDiCaL skipped: {e}")
         for n in args.states or [len(case.truth.states) - 1]:
             log(f"[{case.name}] {n} states ...")
             ours = ("skipped", "-") if args.no_clingo else run_clingo(inducer, n, args.timeout)
             log(f"[{case.name}] {n} states, clingo: {ours[0]} ({ours[1]} conflicts)")
-            peer = ("unavailable", "-") if problem is None else run_sat(
-                python, problem, n, args.solver, args.symmetry, args.timeout)
+            peer = ("skipped", "-") if problem is None else run_sat(
+                problem, n, args.solver, args.symmetry, args.timeout)
             log(f"[{case.name}] {n} states, {args.solver}: {peer[0]} ({peer[1]} conflicts)")
             rows.append([case.name, str(inducer.tree.n_nodes), str(n), *ours, *peer])
     print(table(rows, COLUMNS), flush=True)

@@ -9,11 +9,12 @@ final, and a model is accepted only once it classifies every trace correctly; ot
 shortest misclassified traces join the subset and the solver continues. Near the hardness
 threshold the subset can stay satisfiable for many rounds: a round that needs more than
 ``slice_conflicts`` conflicts hands the state count over to a solver on all examples, which
-settles it. The subset lives in one clingo ``Control`` per state count and grows by
-multi-shot grounding (``incremental``): only new tree nodes are grounded and the solver
-keeps what it has learnt, also across calls as Algorithm 1 adds traces. Among minimal-state
-RMs clingo returns one with the fewest edges, then the fewest literals, on the subset
-(``optimise``).
+settles it: CaDiCaL on a CNF of the question where every label is one event
+(``full_solver="cadical"``, the default: ``induction.sat``), else clingo. The subset lives
+in one clingo ``Control`` per state count and grows by multi-shot grounding
+(``incremental``): only new tree nodes are grounded and the solver keeps what it has
+learnt, also across calls as Algorithm 1 adds traces. Among minimal-state RMs clingo
+returns one with the fewest edges, then the fewest literals, on the subset (``optimise``).
 
 With ``prover="trendy"`` (off by default: README, Learning reward machines), when a state
 count is not settled within the first slice of conflicts, a second solver (another clasp
@@ -36,18 +37,22 @@ same traces give the same RM.
 
 from __future__ import annotations
 
+import importlib.util
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 from deeprm.induction.result import CallStats, InductionResult
+from deeprm.induction.sat import event_problem, single_events
+from deeprm.induction.sat import solve as sat_solve
 from deeprm.induction.simplify import simplify
 from deeprm.induction.solver import Prover, Solver
 from deeprm.induction.traces import TraceError, TraceSet, _order, strip_empty
 from deeprm.induction.tree import PrefixTree
 from deeprm.induction.two_state import two_state
-from deeprm.rm import RewardMachine
+from deeprm.rm import RewardMachine, from_event_transitions
 from deeprm.rm.machine import Edge
 
+FULL_SOLVERS = ("cadical", "clingo")  # the hand-over's solver on all examples
 SYMMETRY = ("bfs", "first-use")  # rm.lp's symmetry breakings (firstuse = 0 / 1)
 CLASP_CONFIGURATIONS = ("auto", "frumpy", "jumpy", "tweety", "handy", "crafty", "trendy",
                         "many")
@@ -73,6 +78,7 @@ class Inducer:
         prover: str | None = None,
         direct: bool = True,
         symmetry: str = "bfs",
+        full_solver: str = "cadical",
     ) -> None:
         if not propositions or len(set(propositions)) != len(propositions):
             raise ValueError(f"propositions must be distinct and non-empty: {propositions}")
@@ -84,6 +90,12 @@ class Inducer:
             raise ValueError(f"timeout must be positive, got {timeout}")
         if symmetry not in SYMMETRY:
             raise ValueError(f"symmetry must be one of {', '.join(SYMMETRY)}, got {symmetry!r}")
+        if full_solver not in FULL_SOLVERS:
+            raise ValueError(f"full_solver must be one of {', '.join(FULL_SOLVERS)}, "
+                             f"got {full_solver!r}")
+        if full_solver == "cadical" and importlib.util.find_spec("pysat") is None:
+            raise ValueError("full_solver='cadical' needs python-sat (pip install python-sat); "
+                             "full_solver='clingo' needs nothing more")
         for what, conf in (("configuration", configuration), ("prover", prover)):
             if conf is not None and conf not in CLASP_CONFIGURATIONS:
                 raise ValueError(f"{what} must be one of clasp's configurations "
@@ -102,6 +114,7 @@ class Inducer:
         # two states are decided in Python where the answer is certain (two_state)
         self.direct = direct and noise == 0
         self.symmetry = symmetry
+        self.full_solver = full_solver  # who settles a hard state count (single events)
         self.n_states = 2
         self.tree = PrefixTree()
         self._goal: set = set()
@@ -198,19 +211,16 @@ class Inducer:
             limit = self.opt_conflicts if optimising and self.optimise else slice_
             sat, model, finished = sub.solve(deadline, optimising and self.optimise, limit,
                                              refuted if prover else None)
+            rm = None  # an RM the hand-over found
             if sat is None and not optimising and slice_ is not None and not sub.timed_out \
                     and not refuted():
                 # the subset solver used up its slice: a solver on all examples settles the
                 # count (unless the deadline or the prover comes first)
                 if self.prover:
                     prover.append(Prover(self, n, sub.maxpos, self.prover))
-                full = Solver(self, n, maxpos=sub.maxpos)
-                full.ground(all_marks)
-                fsat, fmodel, _ = full.solve(deadline, False, None, refuted)
-                if fsat is False:
-                    sat, finished = False, True
-                elif fsat:
-                    sat, model, finished = True, fmodel, True
+                fsat, rm = self._settle(n, sub.maxpos, all_marks, deadline, refuted)
+                if fsat is not None:
+                    sat, finished = fsat, True
             stats = dict(rounds=rounds, solver_nodes=len(sub.nodes),
                          tree_nodes=self.tree.n_nodes, optimal=finished)
             if refuted() and not sat:  # the prover proved it: no RM with n states
@@ -221,7 +231,10 @@ class Inducer:
                 stats["optimal"] = False
             if not sat:
                 return CallStats(n, sat, time.perf_counter() - t0, **stats), None, 0
-            rm, violated = self._decode(model, n) if model is not None else (fitting, 0)
+            if rm is not None:
+                violated = 0
+            else:
+                rm, violated = self._decode(model, n) if model is not None else (fitting, 0)
             wrong = [] if self.noise else self.tree.misclassified(rm)
             if not wrong and (optimising or not self.optimise):
                 if not self.noise:
@@ -249,7 +262,35 @@ class Inducer:
                 return InductionResult(None, "max_states", calls, self.tree.n_nodes)
             self.n_states += 1
 
+    def _settle(self, n: int, maxpos: int, all_marks: list[int], deadline: float | None,
+                stop: Callable[[], bool]) -> tuple[bool | None, RewardMachine | None]:
+        """The hand-over: one solver on all examples decides ``n`` states: (satisfiable,
+        or None if the deadline or ``stop()`` came first; its RM if satisfiable)."""
+        if self.full_solver == "cadical" and single_events(self.tree):
+            problem = {**event_problem(self.tree, self.propositions), "n": n,
+                       "symmetry": self.symmetry}
+            answer = sat_solve(problem, deadline, stop)
+            if answer is None:
+                return None, None
+            if not answer["sat"]:
+                return False, None
+            return True, self._event_rm(answer["transitions"], n)
+        full = Solver(self, n, maxpos=maxpos)
+        full.ground(all_marks)
+        sat, model, _ = full.solve(deadline, False, None, stop)
+        return sat, (self._decode(model, n)[0] if sat else None)
+
     # -- decoding --------------------------------------------------------------------------
+    def _event_rm(self, transitions: list[list[int]], n: int) -> RewardMachine:
+        """The RM of a CNF model (``induction.sat``): ``[u, a, w]`` moves u to w on event
+        a; states numbered as :meth:`_decode` numbers them."""
+        used = sorted({0} | {u for t in transitions for u in (t[0], t[2])} - {n - 1})
+        names = {u: f"u{i}" for i, u in enumerate(used)}
+        names[n - 1] = "uA"
+        return from_event_transitions(
+            self.propositions, tuple(names[u] for u in used) + ("uA",), "u0", "uA",
+            [(names[u], self.propositions[a], names[w]) for u, a, w in transitions])
+
     def _decode(self, symbols: list, n: int) -> tuple[RewardMachine, int]:
         edges, lits, violated = set(), {}, 0
         for s in symbols:

@@ -1,12 +1,15 @@
-"""Decide "is there an RM with n states?" with a plain SAT solver (CaDiCaL, via python-sat).
+"""LearnRM's hand-over solver for single-event traces: "is there an RM with n states?" as
+CNF, decided by CaDiCaL (python-sat) in a subprocess.
 
-    benchmarks/peers/sat-venv/bin/python benchmarks/peer_cadical.py < problem.json
-
-An independent check of the clingo inducer's hardest calls (``benchmarks/refute.py``): the
-same question as ``deeprm/induction/rm.lp`` at one state count, for prefix trees whose
-labels are single events, encoded as CNF and given to a SAT solver that is not clasp. Runs
-in its own venv (``benchmarks/peers/sat-venv``, made by ``refute.py``): python-sat is never
-a dependency of ``deeprm``.
+When a counterexample-guided round on the subset uses up its slice, a solver on *all*
+examples settles the state count (``inducer.Inducer``). Where every label is one event (the
+label-level walks and random RMs of ``benchmarks/induction.py``), that solver is this one by
+default (``Inducer(full_solver="cadical")``): on the same questions CaDiCaL needed 2-4x
+fewer conflicts than clasp on ``rm.lp``, and clasp on this very CNF needed more still, so the
+gain is the solver's (README, Learning reward machines). CaDiCaL is deterministic, so the
+same traces still give the same RM. It runs in a subprocess (``python -m
+deeprm.induction.sat``, JSON on stdin and stdout) because python-sat's CaDiCaL cannot be
+interrupted: the deadline kills the process.
 
 With one event per label, rm.lp's machine reduces to a transition choice per (state,
 event): an edge's conjunction needs a positive literal and fires on a single event only if
@@ -24,18 +27,43 @@ make two edges with different events exclusive), so
   non-decreasing; siblings ordered by their edge's event; unused states last, without
   edges), ``"first-use"`` in order of first use along the node order (value precedence).
 
-Reads ``{"parent": [...], "via": [...], "accept": [...], "events": k, "n": n,
-"symmetry": "bfs" | "first-use", "solver": name}`` (``parent[c]``, ``via[c]``: node
-``c``'s parent and event index; node 0 is the root) and prints ``{"sat": bool, "seconds":
-s, "conflicts": c, "vars": v, "clauses": m}``. The parent process enforces the timeout by
-killing this one.
+The problem (:func:`event_problem`) is ``{"parent": [...], "via": [...], "accept": [...],
+"events": k}`` (``parent[c]``, ``via[c]``: node ``c``'s parent and event index; node 0 is
+the root) plus ``"n"``, ``"symmetry"`` and ``"solver"``; :func:`decide` answers ``{"sat",
+"seconds", "conflicts", "vars", "clauses", "transitions"}``, the last a list of ``[u, a,
+w]`` (``w != u``) when satisfiable.
 """
 
 from __future__ import annotations
 
 import json
+import os
+import subprocess
 import sys
 import time
+from collections.abc import Callable
+from pathlib import Path
+
+from deeprm.induction.tree import PrefixTree
+
+POLL = 0.02  # seconds between checks of the subprocess, the deadline and ``stop``
+
+
+def single_events(tree: PrefixTree) -> bool:
+    """Whether every label in ``tree`` is one event (what this encoding covers)."""
+    return all(len(label) == 1 for label in tree.labels)
+
+
+def event_problem(tree: PrefixTree, propositions: tuple[str, ...]) -> dict:
+    """The tree as :func:`decide` reads it; an error unless every label is one event."""
+    multi = [sorted(lab) for lab in tree.labels if len(lab) != 1]
+    if multi:
+        raise ValueError(f"the plain-SAT encoding covers single-event labels only; these "
+                         f"traces have labels such as {multi[0]}")
+    index = {p: i for i, p in enumerate(propositions)}
+    via = [-1] + [index[next(iter(tree.labels[tree.via[c]]))] for c in range(1, tree.n_nodes)]
+    return {"parent": tree.parent, "via": via, "accept": sorted(tree.accept),
+            "events": len(propositions)}
 
 
 def encode(parent: list[int], via: list[int], accept: set[int], k: int, n: int,
@@ -84,8 +112,8 @@ def encode(parent: list[int], via: list[int], accept: set[int], k: int, n: int,
         clauses += bfs_order(pool, d, k, n)
     elif symmetry == "first-use":
         clauses += first_use_order(pool, x, [v for v in range(nodes) if v not in accept], n)
-    else:
-        raise ValueError(f"symmetry must be bfs or first-use, got {symmetry!r}")
+    elif symmetry != "none":
+        raise ValueError(f"symmetry must be bfs, first-use or none, got {symmetry!r}")
     return clauses, pool
 
 
@@ -146,22 +174,64 @@ def first_use_order(pool, x, order: list[int], n: int) -> list[list[int]]:
     return clauses
 
 
-def main() -> None:
+def decide(data: dict) -> dict:
+    """Solve one problem (module docstring) to the end; the answer as a dict."""
     from pysat.solvers import Solver
 
-    data = json.load(sys.stdin)
-    clauses, pool = encode(data["parent"], data["via"], set(data["accept"]), data["events"],
-                           data["n"], data.get("symmetry", "bfs"))
+    n, k = data["n"], data["events"]
+    clauses, pool = encode(data["parent"], data["via"], set(data["accept"]), k, n,
+                           data.get("symmetry", "bfs"))
     t0 = time.perf_counter()
     with Solver(name=data.get("solver", "cadical195"), bootstrap_with=clauses) as solver:
-        sat = solver.solve()
+        sat = bool(solver.solve())
         seconds = time.perf_counter() - t0
+        true = set(lit for lit in solver.get_model() or () if lit > 0) if sat else set()
         try:
             stats = solver.accum_stats() or {}
         except NotImplementedError:  # e.g. Kissat's binding exposes no statistics
             stats = {}
-    json.dump({"sat": bool(sat), "seconds": seconds, "conflicts": stats.get("conflicts"),
-               "vars": pool.top, "clauses": len(clauses)}, sys.stdout)
+    transitions = [[u, a, w] for u in range(n - 1) for a in range(k) for w in range(n)
+                   if w != u and pool.id(("d", u, a, w)) in true]
+    return {"sat": sat, "seconds": seconds, "conflicts": stats.get("conflicts"),
+            "vars": pool.top, "clauses": len(clauses),
+            "transitions": transitions if sat else None}
+
+
+def solve(problem: dict, deadline: float | None = None,
+          stop: Callable[[], bool] | None = None) -> dict | None:
+    """:func:`decide` in a subprocess of this interpreter; None if ``deadline`` (a
+    ``time.perf_counter()`` value) or ``stop()`` comes first (the subprocess is killed)."""
+    # the child imports this very package, wherever the parent found it
+    root = str(Path(__file__).resolve().parents[2])
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [root] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])}
+    proc = subprocess.Popen([sys.executable, "-m", "deeprm.induction.sat"],
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        proc.stdin.write(json.dumps(problem))
+        proc.stdin.close()
+        while proc.poll() is None:
+            if (deadline is not None and time.perf_counter() >= deadline) or (
+                    stop is not None and stop()):
+                return None
+            time.sleep(POLL)
+        out, err = proc.stdout.read(), proc.stderr.read()
+        if proc.returncode != 0:
+            last = (err.strip().splitlines() or ["no output"])[-1]
+            raise RuntimeError(f"the SAT subprocess (python -m deeprm.induction.sat) failed "
+                               f"with exit code {proc.returncode}: {last}")
+        return json.loads(out)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
+        for stream in (proc.stdout, proc.stderr):
+            stream.close()
+
+
+def main() -> None:
+    json.dump(decide(json.load(sys.stdin)), sys.stdout)
     print()
 
 

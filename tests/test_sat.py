@@ -1,0 +1,123 @@
+"""The hand-over's CNF solver (deeprm.induction.sat): it must answer as clingo on rm.lp
+does, its models must be RMs that fit every trace, and LearnRM must learn as minimal an RM
+with it as without it."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+import deeprm.induction.inducer as inducer_module
+from deeprm.induction import sat
+from deeprm.induction.collect import random_rm, rm_walk_traces
+from deeprm.induction.inducer import Inducer, learn_rm
+from deeprm.induction.solver import Solver
+from deeprm.rm import RewardMachine, equivalent
+from deeprm.rm.machine import Edge
+
+TRUTH = random_rm(6, 7, seed=0)
+TRACES = rm_walk_traces(TRUTH, 500, seed=0)  # needs all 6 states (README's rand-6-s0)
+# an RM with a two-event edge: its walks carry the label {a, b}
+PAIR = RewardMachine(("a", "b", "c", "d"), ("u0", "u1", "u2", "uA"), "u0", "uA", (
+    Edge("u0", "u1", ("a", "b")), Edge("u1", "u2", ("c",)), Edge("u2", "uA", ("d",)),
+    Edge("u2", "u0", ("a", "!d"))))
+PAIR_TRACES = rm_walk_traces(PAIR, 400, p_goal_bias=0.3, seed=0)
+
+
+def inducer_with(traces, propositions) -> Inducer:
+    inducer = Inducer(propositions)
+    inducer.add(traces)
+    return inducer
+
+
+@pytest.mark.parametrize("symmetry", ["bfs", "first-use"])
+@pytest.mark.parametrize("size,props,seed", [(4, 6, 1), (5, 6, 2), (6, 7, 0)])
+def test_the_cnf_answers_as_clingo_does(size, props, seed, symmetry):
+    truth = random_rm(size, props, seed)
+    inducer = inducer_with(rm_walk_traces(truth, 300, seed=seed), truth.propositions)
+    inducer.symmetry = symmetry
+    problem = sat.event_problem(inducer.tree, inducer.propositions)
+    answers = []
+    for n in range(2, size + 1):
+        clingo_side = Solver(inducer, n)
+        clingo_side.ground(inducer.tree.examples())
+        expected = clingo_side.solve(None, False, None)[0]
+        got = sat.solve({**problem, "n": n, "symmetry": symmetry})
+        assert got["sat"] == expected, f"{n} states"
+        answers.append(got["sat"])
+    assert answers[-1] and not answers[0]  # both outcomes were checked
+
+
+def test_a_cnf_model_is_an_rm_that_fits_every_trace():
+    inducer = inducer_with(TRACES, TRUTH.propositions)
+    answer = sat.solve({**sat.event_problem(inducer.tree, inducer.propositions), "n": 6})
+    assert answer["sat"] and answer["transitions"]
+    rm = inducer._event_rm(answer["transitions"], 6)
+    assert rm.n_states == 6
+    assert all(rm.accepts(t) for t in TRACES.goal)
+    assert not any(rm.accepts(t) for t in TRACES.incomplete)
+
+
+def test_the_deadline_kills_the_subprocess():
+    inducer = inducer_with(TRACES, TRUTH.propositions)
+    problem = {**sat.event_problem(inducer.tree, inducer.propositions), "n": 5}
+    t0 = time.perf_counter()
+    assert sat.solve(problem, deadline=t0) is None
+    assert sat.solve(problem, stop=lambda: True) is None
+    assert time.perf_counter() - t0 < 5
+
+
+def test_multi_event_labels_are_one_clear_error():
+    inducer = inducer_with(PAIR_TRACES, PAIR.propositions)
+    assert not sat.single_events(inducer.tree)
+    with pytest.raises(ValueError, match="single-event labels only"):
+        sat.event_problem(inducer.tree, inducer.propositions)
+
+
+def spy(monkeypatch, name: str) -> list:
+    """Record the calls of ``deeprm.induction.inducer``'s ``name`` (and still make them)."""
+    calls, real = [], getattr(inducer_module, name)
+
+    def wrapped(*args, **kwargs):
+        calls.append(args)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(inducer_module, name, wrapped)
+    return calls
+
+
+@pytest.mark.parametrize("full_solver", ["cadical", "clingo"])
+def test_every_count_handed_over_learns_the_minimal_rm(full_solver, monkeypatch):
+    # slice_conflicts=1: every count not settled without a conflict on the subset is
+    # handed over to the solver on all examples
+    cnf_calls = spy(monkeypatch, "sat_solve")
+    kw = dict(propositions=TRUTH.propositions, slice_conflicts=1, full_solver=full_solver)
+    first, again = learn_rm(TRACES, **kw), learn_rm(TRACES, **kw)
+    assert bool(cnf_calls) == (full_solver == "cadical")
+    assert first.status == "ok" and first.rm.n_states == 6
+    assert [c.sat for c in first.calls] == [False] * 4 + [True]
+    assert equivalent(first.rm, TRUTH, labels="events")[0]
+    assert first.rm == again.rm  # deterministic
+
+
+def test_multi_event_traces_are_handed_over_to_clingo(monkeypatch):
+    cnf_calls, settled = spy(monkeypatch, "sat_solve"), []
+    real_settle = Inducer._settle
+    monkeypatch.setattr(Inducer, "_settle", lambda self, *a: settled.append(a[0])
+                        or real_settle(self, *a))
+    handed = learn_rm(PAIR_TRACES, propositions=PAIR.propositions, slice_conflicts=1)
+    assert settled and not cnf_calls  # handed over, to clingo
+    assert handed.status == "ok" and handed.rm.n_states == 4
+    assert all(handed.rm.accepts(t) for t in PAIR_TRACES.goal)
+    assert not any(handed.rm.accepts(t) for t in PAIR_TRACES.incomplete)
+
+
+def test_an_unknown_full_solver_is_one_clear_error():
+    with pytest.raises(ValueError, match="full_solver must be one of cadical, clingo"):
+        Inducer(TRUTH.propositions, full_solver="kissat")
+
+
+def test_a_failing_subprocess_is_one_clear_error():
+    with pytest.raises(RuntimeError, match=r"python -m deeprm.induction.sat\) failed"):
+        sat.solve({"parent": [-1], "via": [-1], "accept": [], "events": 1})  # no "n"
