@@ -34,8 +34,9 @@ import time
 
 from induction import cases, log, table  # benchmarks/induction.py
 
-from deeprm.induction import sat
 from deeprm.induction.inducer import SYMMETRY, Inducer
+from deeprm.induction.sat import event_problem
+from deeprm.induction.sat import solve as sat_solve
 from deeprm.induction.solver import Solver
 
 COLUMNS = ("case", "tree", "states", "clingo", "clingo conflicts", "CaDiCaL", "CaDiCaL conflicts")
@@ -59,7 +60,7 @@ def run_clingo(inducer: Inducer, n: int, timeout: float) -> tuple[str, str]:
 def run_sat(problem: dict, n: int, solver: str, symmetry: str, timeout: float
             ) -> tuple[str, str]:
     try:
-        res = sat.solve({**problem, "n": n, "solver": solver, "symmetry": symmetry},
+        res = sat_solve({**problem, "n": n, "solver": solver, "symmetry": symmetry},
                         time.perf_counter() + timeout)
     except RuntimeError as e:
         return f"error: {str(e).rsplit(': ', 1)[-1][:60]}", "-"
@@ -98,7 +99,7 @@ def main(argv: list[str] | None = None) -> None:
         problem = None
         if not args.no_sat:
             try:
-                problem = sat.event_problem(inducer.tree, inducer.propositions)
+                problem = event_problem(inducer.tree, inducer.propositions)
             except ValueError as e:
                 log(f"[{case.name}] CaDiCaL skipped: {e}")
         for n in args.states or [len(case.truth.states) - 1]:

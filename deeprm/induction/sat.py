@@ -185,7 +185,7 @@ def decide(data: dict) -> dict:
     with Solver(name=data.get("solver", "cadical195"), bootstrap_with=clauses) as solver:
         sat = bool(solver.solve())
         seconds = time.perf_counter() - t0
-        true = set(lit for lit in solver.get_model() or () if lit > 0) if sat else set()
+        true = {lit for lit in solver.get_model() or () if lit > 0} if sat else set()
         try:
             stats = solver.accum_stats() or {}
         except NotImplementedError:  # e.g. Kissat's binding exposes no statistics
