@@ -11,6 +11,7 @@ import pytest
 import deeprm.induction.inducer as inducer_module
 from deeprm.induction import sat
 from deeprm.induction.collect import random_rm, rm_walk_traces
+from deeprm.induction.decode import event_rm
 from deeprm.induction.inducer import Inducer, learn_rm
 from deeprm.induction.solver import Solver
 from deeprm.rm import RewardMachine, equivalent
@@ -53,7 +54,7 @@ def test_a_cnf_model_is_an_rm_that_fits_every_trace():
     inducer = inducer_with(TRACES, TRUTH.propositions)
     answer = sat.solve({**sat.event_problem(inducer.tree, inducer.propositions), "n": 6})
     assert answer["sat"] and answer["transitions"]
-    rm = inducer._event_rm(answer["transitions"], 6)
+    rm = event_rm(answer["transitions"], 6, inducer.propositions)
     assert rm.n_states == 6
     assert all(rm.accepts(t) for t in TRACES.goal)
     assert not any(rm.accepts(t) for t in TRACES.incomplete)

@@ -41,6 +41,7 @@ import importlib.util
 import time
 from collections.abc import Callable, Sequence
 
+from deeprm.induction.decode import clingo_rm, event_rm
 from deeprm.induction.result import CallStats, InductionResult
 from deeprm.induction.sat import event_problem, single_events
 from deeprm.induction.sat import solve as sat_solve
@@ -49,8 +50,7 @@ from deeprm.induction.solver import Prover, Solver
 from deeprm.induction.traces import TraceError, TraceSet, _order, strip_empty
 from deeprm.induction.tree import PrefixTree
 from deeprm.induction.two_state import two_state
-from deeprm.rm import RewardMachine, from_event_transitions
-from deeprm.rm.machine import Edge
+from deeprm.rm import RewardMachine
 
 FULL_SOLVERS = ("cadical", "clingo")  # the hand-over's solver on all examples
 SYMMETRY = ("bfs", "first-use")  # rm.lp's symmetry breakings (firstuse = 0 / 1)
@@ -234,7 +234,8 @@ class Inducer:
             if rm is not None:
                 violated = 0
             else:
-                rm, violated = self._decode(model, n) if model is not None else (fitting, 0)
+                rm, violated = (clingo_rm(model, n, self.propositions) if model is not None
+                                 else (fitting, 0))
             wrong = [] if self.noise else self.tree.misclassified(rm)
             if not wrong and (optimising or not self.optimise):
                 if not self.noise:
@@ -274,44 +275,11 @@ class Inducer:
                 return None, None
             if not answer["sat"]:
                 return False, None
-            return True, self._event_rm(answer["transitions"], n)
+            return True, event_rm(answer["transitions"], n, self.propositions)
         full = Solver(self, n, maxpos=maxpos)
         full.ground(all_marks)
         sat, model, _ = full.solve(deadline, False, None, stop)
-        return sat, (self._decode(model, n)[0] if sat else None)
-
-    # -- decoding --------------------------------------------------------------------------
-    def _event_rm(self, transitions: list[list[int]], n: int) -> RewardMachine:
-        """The RM of a CNF model (``induction.sat``): ``[u, a, w]`` moves u to w on event
-        a; states numbered as :meth:`_decode` numbers them."""
-        used = sorted({0} | {u for t in transitions for u in (t[0], t[2])} - {n - 1})
-        names = {u: f"u{i}" for i, u in enumerate(used)}
-        names[n - 1] = "uA"
-        return from_event_transitions(
-            self.propositions, tuple(names[u] for u in used) + ("uA",), "u0", "uA",
-            [(names[u], self.propositions[a], names[w]) for u, a, w in transitions])
-
-    def _decode(self, symbols: list, n: int) -> tuple[RewardMachine, int]:
-        edges, lits, violated = set(), {}, 0
-        for s in symbols:
-            a = [x.number for x in s.arguments]
-            if s.name == "edge":
-                edges.add((a[0], a[1]))
-            elif s.name in ("pos", "neg"):
-                p = self.propositions[a[2]]
-                lits.setdefault((a[0], a[1]), []).append(p if s.name == "pos" else f"!{p}")
-            elif s.name == "violated":
-                violated += a[1]
-        used = sorted({0} | {u for e in edges for u in e} - {n - 1})
-        names = {u: f"u{i}" for i, u in enumerate(used)}
-        names[n - 1] = "uA"
-        rm = RewardMachine(
-            propositions=self.propositions,
-            states=tuple(names[u] for u in used) + ("uA",),
-            u0="u0", uA="uA",
-            edges=tuple(Edge(names[u], names[v], tuple(lits[(u, v)])) for u, v in sorted(edges)),
-        )
-        return rm, violated
+        return sat, (clingo_rm(model, n, self.propositions)[0] if sat else None)
 
 
 def learn_rm(
