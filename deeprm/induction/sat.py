@@ -4,9 +4,10 @@ CNF, decided by CaDiCaL (python-sat) in a subprocess.
 When a counterexample-guided round on the subset uses up its slice, a solver on *all*
 examples settles the state count (``inducer.Inducer``). Where every label is one event (the
 label-level walks and random RMs of ``benchmarks/induction.py``), that solver is this one by
-default (``Inducer(full_solver="cadical")``): on the same questions CaDiCaL needed 2-4x
-fewer conflicts than clasp on ``rm.lp``, and clasp on this very CNF needed more still, so the
-gain is the solver's (README, Learning reward machines). CaDiCaL is deterministic, so the
+default (``Inducer(full_solver="cadical")``): on the refutations of
+``benchmarks/refute.py`` CaDiCaL was 2.3-3.9x faster than clasp on ``rm.lp``, with fewer
+conflicts, and clasp on this very CNF needed more conflicts still, so the gain is the
+solver's (README, Learning reward machines). CaDiCaL is deterministic, so the
 same traces still give the same RM. It runs in a subprocess (``python -m
 deeprm.induction.sat``, JSON on stdin and stdout) because python-sat's CaDiCaL cannot be
 interrupted: the deadline kills the process.
