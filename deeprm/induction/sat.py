@@ -26,7 +26,8 @@ make two edges with different events exclusive), so
 * symmetry breaking as rm.lp's: ``"bfs"`` (its default) numbers u1 .. u(n-2) in
   breadth-first order of the RM (a state's parent is its smallest predecessor; parents
   non-decreasing; siblings ordered by their edge's event; unused states last, without
-  edges), ``"first-use"`` in order of first use along the node order (value precedence).
+  edges), ``"first-use"`` in order of first use along the node order (value precedence),
+  ``"none"`` without (for measurements: LearnRM always breaks the symmetry).
 
 The problem (:func:`event_problem`) is ``{"parent": [...], "via": [...], "accept": [...],
 "events": k}`` (``parent[c]``, ``via[c]``: node ``c``'s parent and event index; node 0 is
