@@ -2,7 +2,7 @@
 
     python benchmarks/refute.py --cases rand-10-s1 [--states 8 9] [--timeout 600]
                                 [--seeds N] [--symmetry bfs | first-use] [--solver cadical195]
-                                [--no-clingo] [--no-sat]
+                                [--event-order frequency | index] [--no-clingo] [--no-sat]
 
 Minimality costs a proof that one state fewer cannot fit the traces; near the true size
 that proof is where the time goes (README, Learning reward machines). This asks the same
@@ -17,7 +17,9 @@ count (default: the truth's size minus one) twice, with a timeout each:
   ``benchmarks/induction.py``).
 
 Both sides break the symmetry of the states' names the same way (``--symmetry``: rm.lp's
-breadth-first order, the inducer's default, or its first-use order).
+breadth-first order, the inducer's default, or its first-use order); in the breadth-first
+order the CNF numbers the events by how many tree edges carry them, most first, as in
+LearnRM (``--event-order index``: by proposition index, as rm.lp's).
 
 Times are of the search alone (clingo's grounding and the CNF's construction excluded).
 
@@ -35,7 +37,7 @@ import time
 from induction import cases, log, table  # benchmarks/induction.py
 
 from deeprm.induction.inducer import SYMMETRY, Inducer
-from deeprm.induction.sat import event_problem
+from deeprm.induction.sat import event_problem, with_order
 from deeprm.induction.sat import solve as sat_solve
 from deeprm.induction.solver import Solver
 
@@ -81,6 +83,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--solver", default="cadical195", help="python-sat solver name")
     ap.add_argument("--seeds", type=int, help="random RMs per size, as benchmarks/induction.py's "
                     "--seeds (default 2)")
+    ap.add_argument("--event-order", choices=("frequency", "index"), default="frequency",
+                    help="the CNF's numbering of the events: on the most tree edges "
+                    "first (LearnRM's), or by proposition index (rm.lp's)")
     ap.add_argument("--no-clingo", action="store_true")
     ap.add_argument("--no-sat", action="store_true")
     args = ap.parse_args(argv)
@@ -100,6 +105,8 @@ def main(argv: list[str] | None = None) -> None:
         if not args.no_sat:
             try:
                 problem = event_problem(inducer.tree, inducer.propositions)
+                if args.event_order == "index":
+                    problem = with_order(problem, range(problem["events"]))
             except ValueError as e:
                 log(f"[{case.name}] CaDiCaL skipped: {e}")
         for n in args.states or [len(case.truth.states) - 1]:

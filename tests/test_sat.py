@@ -14,6 +14,7 @@ from deeprm.induction.collect import random_rm, rm_walk_traces
 from deeprm.induction.decode import event_rm
 from deeprm.induction.inducer import Inducer, learn_rm
 from deeprm.induction.solver import Solver
+from deeprm.induction.traces import TraceSet
 from deeprm.rm import RewardMachine, equivalent
 from deeprm.rm.machine import Edge
 
@@ -48,6 +49,36 @@ def test_the_cnf_answers_as_clingo_does(size, props, seed, symmetry):
         assert got["sat"] == expected, f"{n} states"
         answers.append(got["sat"])
     assert answers[-1] and not answers[0]  # both outcomes were checked
+
+
+def test_the_cnf_numbers_the_events_on_the_most_tree_edges_first():
+    traces = TraceSet(("a", "b", "c"))
+    traces.add_goal([{"c"}, {"c"}, {"b"}, {"a"}])
+    traces.add_incomplete([{"c"}, {"c"}, {"c"}])  # tree edges: c 3, b 1, a 1
+    tree = inducer_with(traces, ("a", "b", "c")).tree
+    problem = sat.event_problem(tree, ("a", "b", "c"))
+    assert problem["order"] == [2, 0, 1]  # ties by index
+    assert problem["via"] == [-1, 0, 0, 2, 1, 0]  # c -> 0, a -> 1, b -> 2
+    assert sat.with_order(problem, [0, 1, 2])["via"] == [-1, 2, 2, 1, 0, 2]
+    with pytest.raises(ValueError, match="order must list the events"):
+        sat.with_order(problem, [2, 0])
+
+
+@pytest.mark.parametrize("size,props,seed", [(5, 6, 2), (6, 7, 0)])
+def test_any_event_numbering_gives_the_same_answers_and_fitting_rms(size, props, seed):
+    truth = random_rm(size, props, seed)
+    traces = rm_walk_traces(truth, 300, seed=seed)
+    inducer = inducer_with(traces, truth.propositions)
+    problem = sat.event_problem(inducer.tree, inducer.propositions)
+    assert problem["order"] != sorted(problem["order"])  # a real renumbering is tested
+    for order in (problem["order"], range(props), problem["order"][::-1]):
+        numbered = sat.with_order(problem, order)
+        for n in range(size - 2, size + 1):
+            answer = sat.decide({**numbered, "n": n})
+            assert answer["sat"] == (n == size), f"{n} states, order {list(order)}"
+        rm = event_rm(answer["transitions"], size, inducer.propositions)
+        assert all(rm.accepts(t) for t in traces.goal)
+        assert not any(rm.accepts(t) for t in traces.incomplete)
 
 
 def test_a_cnf_model_is_an_rm_that_fits_every_trace():

@@ -29,11 +29,19 @@ make two edges with different events exclusive), so
   edges), ``"first-use"`` in order of first use along the node order (value precedence),
   ``"none"`` without (for measurements: LearnRM always breaks the symmetry).
 
+The CNF numbers the events by how many tree edges carry them, most first
+(:func:`event_problem`), so the breadth-first order's siblings, and CaDiCaL's variables,
+follow the events' frequency (rm.lp orders siblings by proposition index). Any numbering
+breaks the same symmetry; this one gave CaDiCaL's hard refutations fewer conflicts than
+the propositions' own order, and the reverse of it more (README, Learning reward
+machines). :func:`decide` answers in the propositions' indices.
+
 The problem (:func:`event_problem`) is ``{"parent": [...], "via": [...], "accept": [...],
-"events": k}`` (``parent[c]``, ``via[c]``: node ``c``'s parent and event index; node 0 is
-the root) plus ``"n"``, ``"symmetry"`` and ``"solver"``; :func:`decide` answers ``{"sat",
-"seconds", "conflicts", "vars", "clauses", "transitions"}``, the last a list of ``[u, a,
-w]`` (``w != u``) when satisfiable.
+"events": k, "order": [...]}`` (``parent[c]``, ``via[c]``: node ``c``'s parent and the
+number of its event; node 0 is the root; ``order[i]``: the proposition index of event
+number ``i``) plus ``"n"``, ``"symmetry"`` and ``"solver"``; :func:`decide` answers
+``{"sat", "seconds", "conflicts", "vars", "clauses", "transitions"}``, the last a list of
+``[u, a, w]`` (``w != u``; ``a`` a proposition index) when satisfiable.
 """
 
 from __future__ import annotations
@@ -43,6 +51,7 @@ import os
 import subprocess
 import sys
 import time
+from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 
@@ -63,9 +72,25 @@ def event_problem(tree: PrefixTree, propositions: tuple[str, ...]) -> dict:
         raise ValueError(f"the plain-SAT encoding covers single-event labels only; these "
                          f"traces have labels such as {multi[0]}")
     index = {p: i for i, p in enumerate(propositions)}
-    via = [-1] + [index[next(iter(tree.labels[tree.via[c]]))] for c in range(1, tree.n_nodes)]
+    event = [index[next(iter(label))] for label in tree.labels]  # per label id
+    edges = Counter(event[tree.via[c]] for c in range(1, tree.n_nodes))
+    order = sorted(range(len(propositions)), key=lambda a: (-edges[a], a))
+    number = {a: i for i, a in enumerate(order)}
+    via = [-1] + [number[event[tree.via[c]]] for c in range(1, tree.n_nodes)]
     return {"parent": tree.parent, "via": via, "accept": sorted(tree.accept),
-            "events": len(propositions)}
+            "events": len(propositions), "order": order}
+
+
+def with_order(problem: dict, order: list[int]) -> dict:
+    """``problem`` with its events numbered in ``order`` (proposition indices: ``order[i]``
+    is event number ``i``), e.g. ``range(k)`` for the propositions' own order."""
+    order = list(order)
+    if sorted(order) != list(range(problem["events"])):
+        raise ValueError(f"order must list the events 0 .. {problem['events'] - 1} once "
+                         f"each, got {order}")
+    number = {a: i for i, a in enumerate(order)}
+    via = [-1] + [number[problem["order"][v]] for v in problem["via"][1:]]
+    return {**problem, "via": via, "order": order}
 
 
 def encode(parent: list[int], via: list[int], accept: set[int], k: int, n: int,
@@ -192,7 +217,8 @@ def decide(data: dict) -> dict:
             stats = solver.accum_stats() or {}
         except NotImplementedError:  # e.g. Kissat's binding exposes no statistics
             stats = {}
-    transitions = [[u, a, w] for u in range(n - 1) for a in range(k) for w in range(n)
+    order = data.get("order", range(k))  # event number -> proposition index
+    transitions = [[u, order[a], w] for u in range(n - 1) for a in range(k) for w in range(n)
                    if w != u and pool.id(("d", u, a, w)) in true]
     return {"sat": sat, "seconds": seconds, "conflicts": stats.get("conflicts"),
             "vars": pool.top, "clauses": len(clauses),
