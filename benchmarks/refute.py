@@ -17,9 +17,9 @@ count (default: the truth's size minus one) twice, with a timeout each:
   ``benchmarks/induction.py``).
 
 Both sides break the symmetry of the states' names the same way (``--symmetry``: rm.lp's
-breadth-first order, the inducer's default, or its first-use order); in the breadth-first
-order the CNF numbers the events by how many tree edges carry them, most first, as in
-LearnRM (``--event-order index``: by proposition index, as rm.lp's).
+breadth-first order, the inducer's default, or its first-use order). The CNF numbers the
+events by how many tree edges carry them, most first, as in LearnRM (``--event-order
+index``: by proposition index, as rm.lp's).
 
 Times are of the search alone (clingo's grounding and the CNF's construction excluded).
 

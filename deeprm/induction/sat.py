@@ -72,13 +72,11 @@ def event_problem(tree: PrefixTree, propositions: tuple[str, ...]) -> dict:
         raise ValueError(f"the plain-SAT encoding covers single-event labels only; these "
                          f"traces have labels such as {multi[0]}")
     index = {p: i for i, p in enumerate(propositions)}
-    event = [index[next(iter(label))] for label in tree.labels]  # per label id
-    edges = Counter(event[tree.via[c]] for c in range(1, tree.n_nodes))
-    order = sorted(range(len(propositions)), key=lambda a: (-edges[a], a))
-    number = {a: i for i, a in enumerate(order)}
-    via = [-1] + [number[event[tree.via[c]]] for c in range(1, tree.n_nodes)]
-    return {"parent": tree.parent, "via": via, "accept": sorted(tree.accept),
-            "events": len(propositions), "order": order}
+    via = [-1] + [index[next(iter(tree.labels[tree.via[c]]))] for c in range(1, tree.n_nodes)]
+    k, edges = len(propositions), Counter(via[1:])
+    by_index = {"parent": tree.parent, "via": via, "accept": sorted(tree.accept),
+                "events": k, "order": list(range(k))}
+    return with_order(by_index, sorted(range(k), key=lambda a: (-edges[a], a)))
 
 
 def with_order(problem: dict, order: list[int]) -> dict:
