@@ -4,7 +4,7 @@
                                    [--cases NAME ...] [--no-peer] [--no-optimise]
                                    [--prover CONFIG | none] [--repeat K]
                                    [--seeds N] [--symmetry bfs | first-use]
-                                   [--full-solver cadical | clingo]
+                                   [--full-solver cadical | clingo] [--no-head-start]
 
 Cases (``--cases`` takes names or shell patterns, e.g. ``'rand-*'``):
 
@@ -131,29 +131,19 @@ def inducer_for(traces: TraceSet, propositions: tuple[str, ...], budget: float,
                 optimise: bool, **options) -> Inducer:
     """A fresh inducer with ``traces`` added (not timed: Algorithm 1 adds traces as they
     come, and the peer's examples are likewise prepared before its clock starts).
-    ``options``: more of :class:`Inducer`'s keywords (prover, symmetry, full_solver)."""
-    inducer = Inducer(propositions, max_states=2, timeout=budget, optimise=optimise,
-                      **options)
+    ``options``: more of :class:`Inducer`'s keywords (prover, symmetry, full_solver,
+    head_start)."""
+    inducer = Inducer(propositions, max_states=MAX_STATES, timeout=budget,
+                      optimise=optimise, **options)
     inducer.add(traces)
     return inducer
 
 
 def learn(inducer: Inducer, budget: float) -> tuple[RewardMachine | None, str, list, int]:
-    """LearnRM with ``budget`` seconds for the whole case: ``(rm, status, calls, tree
-    nodes)``. One state count per ``Inducer.learn`` call (``max_states`` raised by one each
-    time), so every call gets the time left; the inducer keeps the examples between them."""
-    calls: list = []
-    while True:
-        res = inducer.learn()
-        calls += res.calls
-        left = budget - sum(c.seconds for c in calls)
-        if res.status != "max_states" or inducer.n_states >= MAX_STATES:
-            return res.rm, res.status, calls, res.tree_nodes
-        if left <= 0:
-            return None, "timeout", calls, res.tree_nodes
-        inducer.max_states += 1
-        inducer.n_states += 1
-        inducer.timeout = left
+    """LearnRM with ``budget`` seconds for the whole case (``Inducer.learn(budget=...)``):
+    ``(rm, status, calls, tree nodes)``."""
+    res = inducer.learn(budget=budget)
+    return res.rm, res.status, res.calls, res.tree_nodes
 
 
 def _mark(call: object) -> str:
@@ -354,6 +344,9 @@ def main(argv: list[str] | None = None) -> None:
                     help="who settles a state count handed over to all examples "
                     "(Inducer(full_solver=...)): cadical (single-event traces; the default) "
                     "or clingo")
+    ap.add_argument("--no-head-start", dest="head_start", action="store_false",
+                    help="start CaDiCaL only when the subset rounds hand a state count over, "
+                    "never beside them (Inducer(head_start=False): one core)")
     args = ap.parse_args(argv)
     if args.repeat < 1:
         ap.error(f"--repeat must be >= 1, got {args.repeat}")
@@ -378,7 +371,8 @@ def main(argv: list[str] | None = None) -> None:
             f"{len(traces)} traces in {time.perf_counter() - t0:.1f} s")
         gc.collect()  # not inside the timed calls: making the traces left garbage behind
         ours = run_ours(case, traces, args.timeout, args.optimise, args.repeat, prover=prover,
-                        symmetry=args.symmetry, full_solver=args.full_solver)
+                        symmetry=args.symmetry, full_solver=args.full_solver,
+                        head_start=args.head_start)
         peer, speedup = "unavailable", "-"
         if python is not None:
             peer, peer_s = run_peer(python, traces, peer_timeout, args.repeat)

@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-import deeprm.induction.inducer as inducer_module
+import deeprm.induction.handover as handover_module
 from deeprm.induction import sat
 from deeprm.induction.collect import random_rm, rm_walk_traces
 from deeprm.induction.decode import event_rm
@@ -108,14 +108,14 @@ def test_multi_event_labels_are_one_clear_error():
 
 
 def spy(monkeypatch, name: str) -> list:
-    """Record the calls of ``deeprm.induction.inducer``'s ``name`` (and still make them)."""
-    calls, real = [], getattr(inducer_module, name)
+    """Record the calls of ``deeprm.induction.handover``'s ``name`` (and still make them)."""
+    calls, real = [], getattr(handover_module, name)
 
     def wrapped(*args, **kwargs):
         calls.append(args)
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(inducer_module, name, wrapped)
+    monkeypatch.setattr(handover_module, name, wrapped)
     return calls
 
 
@@ -123,7 +123,7 @@ def spy(monkeypatch, name: str) -> list:
 def test_every_count_handed_over_learns_the_minimal_rm(full_solver, monkeypatch):
     # slice_conflicts=1: every count not settled without a conflict on the subset is
     # handed over to the solver on all examples
-    cnf_calls = spy(monkeypatch, "sat_solve")
+    cnf_calls = spy(monkeypatch, "sat_start")
     kw = dict(propositions=TRUTH.propositions, slice_conflicts=1, full_solver=full_solver)
     first, again = learn_rm(TRACES, **kw), learn_rm(TRACES, **kw)
     assert bool(cnf_calls) == (full_solver == "cadical")
@@ -134,7 +134,7 @@ def test_every_count_handed_over_learns_the_minimal_rm(full_solver, monkeypatch)
 
 
 def test_multi_event_traces_are_handed_over_to_clingo(monkeypatch):
-    cnf_calls, settled = spy(monkeypatch, "sat_solve"), []
+    cnf_calls, settled = spy(monkeypatch, "sat_start"), []
     real_settle = Inducer._settle
     monkeypatch.setattr(Inducer, "_settle", lambda self, *a: settled.append(a[0])
                         or real_settle(self, *a))

@@ -16,6 +16,10 @@ in one clingo ``Control`` per state count and grows by multi-shot grounding
 learnt, also across calls as Algorithm 1 adds traces. Among minimal-state RMs clingo
 returns one with the fewest edges, then the fewest literals, on the subset (``optimise``).
 
+Where the count before was handed over, CaDiCaL starts on the next count ahead of its
+hand-over (``head_start``: ``handover``); the RM learnt is the same. ``learn(budget=...)``
+bounds a whole call, all state counts together.
+
 With ``prover="trendy"`` (off by default: README, Learning reward machines), when a state
 count is not settled within the first slice of conflicts, a second solver (another clasp
 configuration on all examples, :class:`~deeprm.induction.solver.Prover`) starts on its own
@@ -41,10 +45,10 @@ import importlib.util
 import time
 from collections.abc import Callable, Sequence
 
-from deeprm.induction.decode import clingo_rm, event_rm
+from deeprm.induction import handover
+from deeprm.induction.decode import clingo_rm
 from deeprm.induction.result import CallStats, InductionResult
-from deeprm.induction.sat import event_problem, single_events
-from deeprm.induction.sat import solve as sat_solve
+from deeprm.induction.sat import Pending
 from deeprm.induction.simplify import simplify
 from deeprm.induction.solver import Prover, Solver
 from deeprm.induction.traces import TraceError, TraceSet, _order, strip_empty
@@ -79,6 +83,7 @@ class Inducer:
         direct: bool = True,
         symmetry: str = "bfs",
         full_solver: str = "cadical",
+        head_start: bool | None = None,
     ) -> None:
         if not propositions or len(set(propositions)) != len(propositions):
             raise ValueError(f"propositions must be distinct and non-empty: {propositions}")
@@ -115,11 +120,15 @@ class Inducer:
         self.direct = direct and noise == 0
         self.symmetry = symmetry
         self.full_solver = full_solver  # who settles a hard state count (single events)
+        # CaDiCaL ahead of a hand-over (_head_start); by default where 2+ CPUs are ours
+        self.head_start = handover.usable_cpus() > 1 if head_start is None else head_start
         self.n_states = 2
         self.tree = PrefixTree()
         self._goal: set = set()
         self._incomplete: set = set()
         self._sub: Solver | None = None
+        self._settled_at = 0  # the last state count a solver on all examples settled
+        self._early: dict[int, Pending] = {}  # CaDiCaL started ahead, by state count
 
     # -- examples ------------------------------------------------------------------------
     def add(self, traces: TraceSet) -> int:
@@ -141,8 +150,7 @@ class Inducer:
         t = self.tree
         other = t.reject if kind == "accept" else t.accept
         contradiction = node in other or (
-            self._has_mark_above(node, t.accept) if kind == "reject"
-            else self._has_mark_below(node, t.reject))
+            t.marked_above(node, t.accept) if kind == "reject" else t.marked_below(node, t.reject))
         if contradiction and self.noise == 0:
             raise TraceError("contradicting examples: a trace is both a goal trace and an "
                              "incomplete one (or an incomplete trace extends a goal trace); "
@@ -150,20 +158,9 @@ class Inducer:
         getattr(t, kind).add(node)
         t.weight[node, kind] = t.weight.get((node, kind), 0) + 1
 
-    def _has_mark_above(self, node: int, marks: set[int]) -> bool:
-        return any(n in marks for n in self.tree.path(node)[:-1])
-
-    def _has_mark_below(self, node: int, marks: set[int]) -> bool:
-        stack = list(self.tree.children[node].values())
-        while stack:
-            c = stack.pop()
-            if c in marks:
-                return True
-            stack.extend(self.tree.children[c].values())
-        return False
-
     # -- solving -------------------------------------------------------------------------
-    def _learn_at(self, n: int) -> tuple[CallStats, RewardMachine | None, int]:
+    def _learn_at(self, n: int, until: float | None = None
+                  ) -> tuple[CallStats, RewardMachine | None, int]:
         t0 = time.perf_counter()
         if n == 2 and self.direct:
             decided = two_state(self.tree, self.propositions)
@@ -172,6 +169,8 @@ class Inducer:
                 return CallStats(2, sat, time.perf_counter() - t0, rounds=0, solver_nodes=0,
                                  tree_nodes=self.tree.n_nodes, direct=True), rm, 0
         deadline = None if self.timeout is None else t0 + self.timeout
+        if until is not None:  # learn()'s budget for all counts
+            deadline = until if deadline is None else min(deadline, until)
         biggest = max((len(lab) for lab in self.tree.labels), default=1)
         sub = self._sub
         if sub is None or sub.n != n or not self.incremental or biggest > sub.maxpos:
@@ -182,14 +181,23 @@ class Inducer:
         elif not sub.marks:
             sub.ground(all_marks[: self.batch])
         prover: list[Prover] = []  # started when the subset solver first needs help
+        early = self._early.pop(n, None)  # started while count n - 1 was handed over
+        if early is None and self._head_start(n):
+            early = handover.start(self, n)
         try:
-            return self._search(n, t0, deadline, sub, all_marks, prover)
+            return self._search(n, t0, deadline, sub, all_marks, prover, early)
         finally:
             for p in prover:
                 p.close()
+            if early is not None:
+                early.close()
+
+    def _head_start(self, n: int) -> bool:
+        """Whether CaDiCaL starts on count ``n`` ahead of its hand-over (``handover``)."""
+        return handover.head_start_due(self, n)
 
     def _search(self, n: int, t0: float, deadline: float | None, sub: Solver,
-                all_marks: list[int], prover: list[Prover]
+                all_marks: list[int], prover: list[Prover], early: Pending | None
                 ) -> tuple[CallStats, RewardMachine | None, int]:
         # Counterexample-guided rounds on the subset solver, searching for any model first
         # (no optimisation), each round within `slice` conflicts. Near the hardness
@@ -218,11 +226,12 @@ class Inducer:
                 # count (unless the deadline or the prover comes first)
                 if self.prover:
                     prover.append(Prover(self, n, sub.maxpos, self.prover))
-                fsat, rm = self._settle(n, sub.maxpos, all_marks, deadline, refuted)
+                fsat, rm = self._settle(n, sub.maxpos, all_marks, deadline, refuted, early)
                 if fsat is not None:
                     sat, finished = fsat, True
             stats = dict(rounds=rounds, solver_nodes=len(sub.nodes),
-                         tree_nodes=self.tree.n_nodes, optimal=finished)
+                         tree_nodes=self.tree.n_nodes, optimal=finished,
+                         head_start=early is not None and self._settled_at == n)
             if refuted() and not sat:  # the prover proved it: no RM with n states
                 stats.update(optimal=True, refuted_by_prover=True)
                 return CallStats(n, False, time.perf_counter() - t0, **stats), None, 0
@@ -247,39 +256,38 @@ class Inducer:
             sub.ground(wrong[:batch])
             batch *= 2
 
-    def learn(self, traces: TraceSet | None = None) -> InductionResult:
-        """LearnRM: the minimal RM for every trace added so far (plus ``traces``)."""
+    def learn(self, traces: TraceSet | None = None, budget: float | None = None
+              ) -> InductionResult:
+        """LearnRM: the minimal RM for every trace added so far (plus ``traces``);
+        ``budget``: seconds for the whole call, all state counts together (``timeout``
+        bounds each count)."""
+        if budget is not None and budget <= 0:
+            raise ValueError(f"budget must be positive, got {budget}")
+        until = None if budget is None else time.perf_counter() + budget
         if traces is not None:
             self.add(traces)
         calls: list[CallStats] = []
-        while True:
-            stats, rm, violated = self._learn_at(self.n_states)
-            calls.append(stats)
-            if stats.sat is None:
-                return InductionResult(None, "timeout", calls, self.tree.n_nodes)
-            if stats.sat:
-                return InductionResult(rm, "ok", calls, self.tree.n_nodes, violated)
-            if self.n_states >= self.max_states:
-                return InductionResult(None, "max_states", calls, self.tree.n_nodes)
-            self.n_states += 1
+        try:
+            while True:
+                stats, rm, violated = self._learn_at(self.n_states, until)
+                calls.append(stats)
+                if stats.sat is None:
+                    return InductionResult(None, "timeout", calls, self.tree.n_nodes)
+                if stats.sat:
+                    return InductionResult(rm, "ok", calls, self.tree.n_nodes, violated)
+                if self.n_states >= self.max_states:
+                    return InductionResult(None, "max_states", calls, self.tree.n_nodes)
+                self.n_states += 1
+        finally:  # a count started ahead is of no use once the call returns
+            for pending in self._early.values():
+                pending.close()
+            self._early.clear()
 
     def _settle(self, n: int, maxpos: int, all_marks: list[int], deadline: float | None,
-                stop: Callable[[], bool]) -> tuple[bool | None, RewardMachine | None]:
-        """The hand-over: one solver on all examples decides ``n`` states: (satisfiable,
-        or None if the deadline or ``stop()`` came first; its RM if satisfiable)."""
-        if self.full_solver == "cadical" and single_events(self.tree):
-            problem = {**event_problem(self.tree, self.propositions), "n": n,
-                       "symmetry": self.symmetry}
-            answer = sat_solve(problem, deadline, stop)
-            if answer is None:
-                return None, None
-            if not answer["sat"]:
-                return False, None
-            return True, event_rm(answer["transitions"], n, self.propositions)
-        full = Solver(self, n, maxpos=maxpos)
-        full.ground(all_marks)
-        sat, model, _ = full.solve(deadline, False, None, stop)
-        return sat, (clingo_rm(model, n, self.propositions)[0] if sat else None)
+                stop: Callable[[], bool], early: Pending | None = None
+                ) -> tuple[bool | None, RewardMachine | None]:
+        """The hand-over of count ``n`` (``handover.settle``)."""
+        return handover.settle(self, n, maxpos, all_marks, deadline, stop, early)
 
 
 def learn_rm(

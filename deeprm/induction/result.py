@@ -23,6 +23,7 @@ class CallStats:
     optimal: bool = True
     refuted_by_prover: bool = False
     direct: bool = False  # decided without clingo (two states: induction.two_state)
+    head_start: bool = False  # the hand-over's CaDiCaL ran beside the subset rounds
 
 
 @dataclass

@@ -10,7 +10,9 @@ conflicts, and clasp on this very CNF needed more conflicts still, so the gain i
 solver's (README, Learning reward machines). CaDiCaL is deterministic, so the
 same traces still give the same RM. It runs in a subprocess (``python -m
 deeprm.induction.sat``, JSON on stdin and stdout) because python-sat's CaDiCaL cannot be
-interrupted: the deadline kills the process.
+interrupted: the deadline kills the process. :func:`start` returns a :class:`Pending`
+handle, so that the inducer can start CaDiCaL before it knows it needs the answer
+(``Inducer(head_start=True)``); :func:`solve` starts and waits.
 
 With one event per label, rm.lp's machine reduces to a transition choice per (state,
 event): an edge's conjunction needs a positive literal and fires on a single event only if
@@ -223,20 +225,30 @@ def decide(data: dict) -> dict:
             "transitions": transitions if sat else None}
 
 
-def solve(problem: dict, deadline: float | None = None,
-          stop: Callable[[], bool] | None = None) -> dict | None:
-    """:func:`decide` in a subprocess of this interpreter; None if ``deadline`` (a
-    ``time.perf_counter()`` value) or ``stop()`` comes first (the subprocess is killed)."""
-    # the child imports this very package, wherever the parent found it
-    root = str(Path(__file__).resolve().parents[2])
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
-        [root] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])}
-    proc = subprocess.Popen([sys.executable, "-m", "deeprm.induction.sat"],
-                            stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env)
-    try:
-        proc.stdin.write(json.dumps(problem))
-        proc.stdin.close()
+class Pending:
+    """A problem being decided by :func:`decide` in a subprocess of this interpreter
+    (:func:`start`); :meth:`result` waits for the answer, :meth:`close` kills the
+    subprocess if it still runs."""
+
+    def __init__(self, problem: dict) -> None:
+        # the child imports this very package, wherever the parent found it
+        root = str(Path(__file__).resolve().parents[2])
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+            [root] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])}
+        self.proc = subprocess.Popen([sys.executable, "-m", "deeprm.induction.sat"],
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     stderr=subprocess.PIPE, text=True, env=env)
+        try:
+            self.proc.stdin.write(json.dumps(problem))
+            self.proc.stdin.close()
+        except BrokenPipeError:  # the child died at once: result() reports why
+            pass
+
+    def result(self, deadline: float | None = None,
+               stop: Callable[[], bool] | None = None) -> dict | None:
+        """The answer, or None if ``deadline`` (a ``time.perf_counter()`` value) or
+        ``stop()`` comes first (the subprocess then runs on until :meth:`close`)."""
+        proc = self.proc
         while proc.poll() is None:
             if (deadline is not None and time.perf_counter() >= deadline) or (
                     stop is not None and stop()):
@@ -248,12 +260,31 @@ def solve(problem: dict, deadline: float | None = None,
             raise RuntimeError(f"the SAT subprocess (python -m deeprm.induction.sat) failed "
                                f"with exit code {proc.returncode}: {last}")
         return json.loads(out)
-    finally:
+
+    def close(self) -> None:
+        """Kill the subprocess if it still runs (idempotent)."""
+        proc = self.proc
         if proc.poll() is None:
             proc.kill()
         proc.wait()
-        for stream in (proc.stdout, proc.stderr):
+        for stream in (proc.stdin, proc.stdout, proc.stderr):
             stream.close()
+
+
+def start(problem: dict) -> Pending:
+    """Start deciding ``problem`` (module docstring) in a subprocess; see :class:`Pending`."""
+    return Pending(problem)
+
+
+def solve(problem: dict, deadline: float | None = None,
+          stop: Callable[[], bool] | None = None) -> dict | None:
+    """:func:`decide` in a subprocess of this interpreter; None if ``deadline`` (a
+    ``time.perf_counter()`` value) or ``stop()`` comes first (the subprocess is killed)."""
+    pending = start(problem)
+    try:
+        return pending.result(deadline, stop)
+    finally:
+        pending.close()
 
 
 def main() -> None:

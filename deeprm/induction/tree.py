@@ -71,6 +71,20 @@ class PrefixTree:
             node = self.parent[node]
         return out[::-1]
 
+    def marked_above(self, node: int, marks: set[int]) -> bool:
+        """Whether a strict ancestor of ``node`` (the root excluded) is in ``marks``."""
+        return any(n in marks for n in self.path(node)[:-1])
+
+    def marked_below(self, node: int, marks: set[int]) -> bool:
+        """Whether a strict descendant of ``node`` is in ``marks``."""
+        stack = list(self.children[node].values())
+        while stack:
+            c = stack.pop()
+            if c in marks:
+                return True
+            stack.extend(self.children[c].values())
+        return False
+
     def states(self, rm) -> list[str]:
         """The RM state of every node (nodes are numbered parents first)."""
         cache: dict[tuple[str, int], str] = {}

@@ -1,0 +1,82 @@
+"""The hand-over: a solver on *all* examples settles a state count that the inducer's
+subset rounds could not (``inducer.Inducer``), and CaDiCaL's head start on it.
+
+Where every label is one event, the solver is CaDiCaL on the CNF of ``induction.sat``
+(``full_solver="cadical"``, the default), else clingo on ``rm.lp``.
+
+A count after a handed-over one is most likely handed over too, so its CaDiCaL starts
+ahead (``Inducer(head_start=...)``; by default where the process may use two or more
+CPUs): while the count before waits on its own CaDiCaL (the first core is free then), or
+else with the count's subset rounds, beside them. Its answer is used only if those rounds
+hand over, exactly as if it had started then, so the RM learnt is the same; if they settle
+the count themselves, or LearnRM returns first, it is killed.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+from deeprm.induction.decode import clingo_rm, event_rm
+from deeprm.induction.sat import Pending, event_problem, single_events
+from deeprm.induction.sat import start as sat_start
+from deeprm.induction.solver import Solver
+from deeprm.rm import RewardMachine
+
+if TYPE_CHECKING:
+    from deeprm.induction.inducer import Inducer
+
+
+def usable_cpus() -> int:
+    """The CPUs this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def question(inducer: Inducer, n: int) -> dict:
+    """The CNF's question (``induction.sat``) for ``n`` states on every example."""
+    return {**event_problem(inducer.tree, inducer.propositions), "n": n,
+            "symmetry": inducer.symmetry}
+
+
+def start(inducer: Inducer, n: int) -> Pending:
+    """CaDiCaL at work on ``n`` states, in a subprocess."""
+    return sat_start(question(inducer, n))
+
+
+def head_start_due(inducer: Inducer, n: int) -> bool:
+    """Whether CaDiCaL starts on count ``n`` ahead of its hand-over: where the count
+    before was handed over (module docstring)."""
+    return (inducer.head_start and inducer.subset and inducer.full_solver == "cadical"
+            and inducer._settled_at == n - 1 and n <= inducer.max_states
+            and single_events(inducer.tree))
+
+
+def settle(inducer: Inducer, n: int, maxpos: int, all_marks: list[int],
+           deadline: float | None, stop: Callable[[], bool], early: Pending | None = None
+           ) -> tuple[bool | None, RewardMachine | None]:
+    """One solver on all examples decides ``n`` states: (satisfiable, or None if the
+    deadline or ``stop()`` came first; its RM if satisfiable). ``early``: CaDiCaL
+    already at work on this count. While it works, count ``n + 1``'s CaDiCaL starts
+    (kept in ``inducer._early``) where :func:`head_start_due`."""
+    inducer._settled_at = n
+    if inducer.full_solver == "cadical" and single_events(inducer.tree):
+        pending = early if early is not None else start(inducer, n)
+        if head_start_due(inducer, n + 1) and n + 1 not in inducer._early:
+            inducer._early[n + 1] = start(inducer, n + 1)
+        try:
+            answer = pending.result(deadline, stop)
+        finally:
+            pending.close()
+        if answer is None:
+            return None, None
+        if not answer["sat"]:
+            return False, None
+        return True, event_rm(answer["transitions"], n, inducer.propositions)
+    full = Solver(inducer, n, maxpos=maxpos)
+    full.ground(all_marks)
+    sat, model, _ = full.solve(deadline, False, None, stop)
+    return sat, (clingo_rm(model, n, inducer.propositions)[0] if sat else None)

@@ -1,0 +1,142 @@
+"""LearnRM's head start (``Inducer._head_start``): where the state count before was handed
+over, CaDiCaL starts on the next one beside the subset rounds. It must learn exactly the
+RM it learns without, use the early answer only where the count is handed over, and leave
+no subprocess behind."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+import deeprm.induction.handover as handover_module
+from deeprm.induction import sat
+from deeprm.induction.collect import random_rm, rm_walk_traces
+from deeprm.induction.inducer import Inducer, learn_rm
+from deeprm.rm import RewardMachine
+from deeprm.rm.machine import Edge
+
+TRUTH = random_rm(6, 7, seed=0)
+TRACES = rm_walk_traces(TRUTH, 500, seed=0)  # needs all 6 states (README's rand-6-s0)
+# an RM with a two-event edge: its walks carry the label {a, b}
+PAIR = RewardMachine(("a", "b", "c", "d"), ("u0", "u1", "u2", "uA"), "u0", "uA", (
+    Edge("u0", "u1", ("a", "b")), Edge("u1", "u2", ("c",)), Edge("u2", "uA", ("d",))))
+PAIR_TRACES = rm_walk_traces(PAIR, 200, p_goal_bias=0.3, seed=0)
+
+
+@pytest.fixture
+def events(monkeypatch) -> list[tuple[str, int]]:
+    """In order: ``("count", n)`` as LearnRM takes up state count n, ``("start", n)`` as
+    a CaDiCaL subprocess starts on n states (``.started``: their handles)."""
+    out, real_start, real_learn_at = EventLog(), handover_module.sat_start, Inducer._learn_at
+
+    def start(problem: dict) -> sat.Pending:
+        out.append(("start", problem["n"]))
+        out.started.append(real_start(problem))
+        return out.started[-1]
+
+    def learn_at(self, n: int, *args):
+        out.append(("count", n))
+        return real_learn_at(self, n, *args)
+
+    monkeypatch.setattr(handover_module, "sat_start", start)
+    monkeypatch.setattr(Inducer, "_learn_at", learn_at)
+    return out
+
+
+class EventLog(list):
+    started: list[sat.Pending]
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.started = []
+
+
+@pytest.fixture
+def settled(monkeypatch) -> list[int]:
+    """The state counts handed over to a solver on all examples."""
+    out, real = [], Inducer._settle
+    monkeypatch.setattr(Inducer, "_settle", lambda self, *a: out.append(a[0])
+                        or real(self, *a))
+    return out
+
+
+def test_a_head_start_learns_the_same_rm_as_without(events, settled):
+    # slice_conflicts=1 hands every count over that the subset does not settle at once
+    kw = dict(propositions=TRUTH.propositions, slice_conflicts=1)
+    late = learn_rm(TRACES, head_start=False, **kw)
+    handed, settled[:] = list(settled), []
+    assert [e for e in events if e[0] == "start"] == [("start", n) for n in handed]
+    events[:], events.started[:] = [], []
+    early = learn_rm(TRACES, **kw)
+    assert settled == handed and len(handed) >= 2
+    assert [c.sat for c in early.calls] == [c.sat for c in late.calls]
+    assert early.rm == late.rm and early.rm.n_states == TRUTH.n_states
+    # each count after a handed-over one started while that one waited on CaDiCaL
+    for n in handed:
+        assert events.index(("start", n + 1)) < events.index(("count", n + 1)) \
+            if ("count", n + 1) in events else ("start", n + 1) in events
+    # and where it was handed over too, the early answer was the one used
+    expected = {n for n in handed if n - 1 in handed}
+    assert expected and {c.n_states for c in early.calls if c.head_start} == expected
+    assert not any(c.head_start for c in late.calls)
+    assert all(p.proc.poll() is not None for p in events.started)  # none left running
+
+
+def test_an_unused_head_start_is_killed_and_changes_nothing(events, settled):
+    alone = Inducer(TRUTH.propositions)
+    alone.add(TRACES)
+    alone.n_states = TRUTH.n_states
+    expected = alone.learn()
+    assert events == [("count", 6)]  # settled on the subset, no CaDiCaL
+    events.clear()
+    inducer = Inducer(TRUTH.propositions)
+    inducer.add(TRACES)
+    inducer.n_states = TRUTH.n_states
+    inducer._settled_at = TRUTH.n_states - 1  # as if the count before had been handed over
+    res = inducer.learn()
+    assert events == [("count", 6), ("start", 6)] and not settled  # started, not needed
+    assert events.started[0].proc.poll() is not None  # and killed (or finished)
+    assert res.status == "ok" and not res.calls[0].head_start
+    assert res.rm == expected.rm
+
+
+def test_no_head_start_without_cadical_or_for_multi_event_labels(events):
+    kw = dict(propositions=TRUTH.propositions, slice_conflicts=1, full_solver="clingo")
+    assert learn_rm(TRACES, **kw).status == "ok"
+    assert not events.started
+    for traces, propositions, options, expected in (
+            (TRACES, TRUTH.propositions, {}, True),
+            (TRACES, TRUTH.propositions, {"head_start": False}, False),
+            (PAIR_TRACES, PAIR.propositions, {}, False)):  # CaDiCaL covers single events
+        inducer = Inducer(propositions, **options)
+        inducer.add(traces)
+        inducer._settled_at = 2
+        assert inducer._head_start(3) is expected, options or propositions
+
+
+def test_pending_waits_past_a_deadline_until_closed():
+    inducer = Inducer(TRUTH.propositions)
+    inducer.add(TRACES)
+    pending = sat.start({**sat.event_problem(inducer.tree, inducer.propositions), "n": 5})
+    try:
+        assert pending.result(deadline=0.0) is None
+        assert pending.proc.poll() is None  # still at work: the deadline only stops waiting
+        answer = pending.result()
+        assert answer["sat"] is False  # 5 states cannot fit rand-6-s0's traces
+    finally:
+        pending.close()
+    pending.close()  # idempotent
+    assert pending.proc.poll() is not None
+
+
+def test_learn_keeps_to_its_budget_for_all_counts():
+    inducer = Inducer(TRUTH.propositions, slice_conflicts=1)
+    inducer.add(TRACES)
+    t0 = time.perf_counter()
+    res = inducer.learn(budget=0.5)  # the 6 states take longer
+    assert res.status == "timeout" and res.rm is None
+    assert sum(c.seconds for c in res.calls) < 3.0  # the deadline, not the work, ended it
+    assert time.perf_counter() - t0 < 10
+    with pytest.raises(ValueError, match="budget must be positive"):
+        inducer.learn(budget=0)
