@@ -3,6 +3,7 @@
     python benchmarks/refute.py --cases rand-10-s1 [--states 8 9] [--timeout 600]
                                 [--seeds N] [--symmetry bfs | first-use] [--solver cadical195]
                                 [--event-order frequency | index] [--no-clingo] [--no-sat]
+                                [--node-states at-least-one | exactly-one]
 
 Minimality costs a proof that one state fewer cannot fit the traces; near the true size
 that proof is where the time goes (README, Learning reward machines). This asks the same
@@ -19,7 +20,8 @@ count (default: the truth's size minus one) twice, with a timeout each:
 Both sides break the symmetry of the states' names the same way (``--symmetry``: rm.lp's
 breadth-first order, the inducer's default, or its first-use order). The CNF numbers the
 events by how many tree edges carry them, most first, as in LearnRM (``--event-order
-index``: by proposition index, as rm.lp's).
+index``: by proposition index, as rm.lp's), and asks each tree node for at least one state
+(``--node-states exactly-one``: exactly one, LearnRM's CNF before that).
 
 Times are of the search alone (clingo's grounding and the CNF's construction excluded).
 
@@ -36,6 +38,7 @@ import time
 
 from induction import cases, log, table  # benchmarks/induction.py
 
+from deeprm.induction.cnf import NODE_STATES
 from deeprm.induction.inducer import SYMMETRY, Inducer
 from deeprm.induction.sat import event_problem, with_order
 from deeprm.induction.sat import solve as sat_solve
@@ -59,10 +62,11 @@ def run_clingo(inducer: Inducer, n: int, timeout: float) -> tuple[str, str]:
     return answer(sat, time.perf_counter() - t0, timeout), f"{conflicts:,}"
 
 
-def run_sat(problem: dict, n: int, solver: str, symmetry: str, timeout: float
-            ) -> tuple[str, str]:
+def run_sat(problem: dict, n: int, solver: str, symmetry: str, timeout: float,
+            node_states: str = "at-least-one") -> tuple[str, str]:
     try:
-        res = sat_solve({**problem, "n": n, "solver": solver, "symmetry": symmetry},
+        res = sat_solve({**problem, "n": n, "solver": solver, "symmetry": symmetry,
+                         "node_states": node_states},
                         time.perf_counter() + timeout)
     except RuntimeError as e:
         return f"error: {str(e).rsplit(': ', 1)[-1][:60]}", "-"
@@ -86,6 +90,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--event-order", choices=("frequency", "index"), default="frequency",
                     help="the CNF's numbering of the events: on the most tree edges "
                     "first (LearnRM's), or by proposition index (rm.lp's)")
+    ap.add_argument("--node-states", choices=NODE_STATES, default="at-least-one",
+                    help="the CNF's states per tree node: at least one (LearnRM's) or "
+                    "exactly one")
     ap.add_argument("--no-clingo", action="store_true")
     ap.add_argument("--no-sat", action="store_true")
     args = ap.parse_args(argv)
@@ -114,7 +121,7 @@ def main(argv: list[str] | None = None) -> None:
             ours = ("skipped", "-") if args.no_clingo else run_clingo(inducer, n, args.timeout)
             log(f"[{case.name}] {n} states, clingo: {ours[0]} ({ours[1]} conflicts)")
             peer = ("skipped", "-") if problem is None else run_sat(
-                problem, n, args.solver, args.symmetry, args.timeout)
+                problem, n, args.solver, args.symmetry, args.timeout, args.node_states)
             log(f"[{case.name}] {n} states, {args.solver}: {peer[0]} ({peer[1]} conflicts)")
             rows.append([case.name, str(inducer.tree.n_nodes), str(n), *ours, *peer])
     print(table(rows, COLUMNS), flush=True)

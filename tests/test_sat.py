@@ -81,6 +81,28 @@ def test_any_event_numbering_gives_the_same_answers_and_fitting_rms(size, props,
         assert not any(rm.accepts(t) for t in traces.incomplete)
 
 
+@pytest.mark.parametrize("symmetry", ["bfs", "first-use", "none"])
+def test_at_least_one_state_per_node_answers_as_exactly_one(symmetry):
+    """The default CNF asks each tree node for at least one state; its answers, and its
+    models' fit, must be those of the exactly-one CNF, with fewer variables."""
+    size = 5
+    truth = random_rm(size, 6, seed=2)
+    traces = rm_walk_traces(truth, 300, seed=2)
+    inducer = inducer_with(traces, truth.propositions)
+    problem = {**sat.event_problem(inducer.tree, inducer.propositions), "symmetry": symmetry}
+    for n in range(size - 2, size + 1):
+        alo = sat.decide({**problem, "n": n})
+        eo = sat.decide({**problem, "n": n, "node_states": "exactly-one"})
+        assert alo["sat"] == eo["sat"] == (n == size), f"{n} states"
+        assert alo["clauses"] < eo["clauses"] and alo["vars"] <= eo["vars"]
+    assert alo["vars"] < eo["vars"]  # at n = 5 the at-most-one needs a counter
+    rm = event_rm(alo["transitions"], size, inducer.propositions)
+    assert all(rm.accepts(t) for t in traces.goal)
+    assert not any(rm.accepts(t) for t in traces.incomplete)
+    with pytest.raises(ValueError, match="node_states must be one of"):
+        sat.decide({**problem, "n": 3, "node_states": "exactly-two"})
+
+
 def test_a_cnf_model_is_an_rm_that_fits_every_trace():
     inducer = inducer_with(TRACES, TRUTH.propositions)
     answer = sat.solve({**sat.event_problem(inducer.tree, inducer.propositions), "n": 6})

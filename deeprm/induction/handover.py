@@ -39,7 +39,8 @@ def usable_cpus() -> int:
 def question(inducer: Inducer, n: int) -> dict:
     """The CNF's question (``induction.sat``) for ``n`` states on every example."""
     return {**event_problem(inducer.tree, inducer.propositions), "n": n,
-            "symmetry": inducer.symmetry}
+            "symmetry": inducer.symmetry,
+            "optimise_conflicts": inducer.opt_conflicts if inducer.optimise else 0}
 
 
 def start(inducer: Inducer, n: int) -> Pending:
@@ -57,11 +58,18 @@ def head_start_due(inducer: Inducer, n: int) -> bool:
 
 def settle(inducer: Inducer, n: int, maxpos: int, all_marks: list[int],
            deadline: float | None, stop: Callable[[], bool], early: Pending | None = None
-           ) -> tuple[bool | None, RewardMachine | None]:
+           ) -> tuple[bool | None, RewardMachine | None, bool | None]:
     """One solver on all examples decides ``n`` states: (satisfiable, or None if the
-    deadline or ``stop()`` came first; its RM if satisfiable). ``early``: CaDiCaL
-    already at work on this count. While it works, count ``n + 1``'s CaDiCaL starts
-    (kept in ``inducer._early``) where :func:`head_start_due`."""
+    deadline or ``stop()`` came first; its RM if satisfiable; whether that RM's edges
+    are proven the fewest on all examples, or None where the solver did not minimise
+    them, which clingo then does on the subset). ``early``: CaDiCaL already at work on
+    this count. While it works, count ``n + 1``'s CaDiCaL starts (kept in
+    ``inducer._early``) where :func:`head_start_due`.
+
+    CaDiCaL minimises the edges itself (``induction.cnf.fewest_edges``, within the
+    inducer's ``opt_conflicts``): on all examples each bound is a few hundred
+    conflicts, where clingo's optimisation on the subset often spent its whole budget
+    without a model that fits every trace (README, Learning reward machines)."""
     inducer._settled_at = n
     if inducer.full_solver == "cadical" and single_events(inducer.tree):
         pending = early if early is not None else start(inducer, n)
@@ -72,11 +80,12 @@ def settle(inducer: Inducer, n: int, maxpos: int, all_marks: list[int],
         finally:
             pending.close()
         if answer is None:
-            return None, None
+            return None, None, None
         if not answer["sat"]:
-            return False, None
-        return True, event_rm(answer["transitions"], n, inducer.propositions)
+            return False, None, None
+        rm = event_rm(answer["transitions"], n, inducer.propositions)
+        return True, rm, answer.get("optimal")
     full = Solver(inducer, n, maxpos=maxpos)
     full.ground(all_marks)
     sat, model, _ = full.solve(deadline, False, None, stop)
-    return sat, (clingo_rm(model, n, inducer.propositions)[0] if sat else None)
+    return sat, (clingo_rm(model, n, inducer.propositions)[0] if sat else None), None

@@ -14,7 +14,10 @@ settles it: CaDiCaL on a CNF of the question where every label is one event
 in one clingo ``Control`` per state count and grows by multi-shot grounding
 (``incremental``): only new tree nodes are grounded and the solver keeps what it has
 learnt, also across calls as Algorithm 1 adds traces. Among minimal-state RMs clingo
-returns one with the fewest edges, then the fewest literals, on the subset (``optimise``).
+returns one with the fewest edges, then the fewest literals, on the subset (``optimise``);
+where CaDiCaL found the count's model, CaDiCaL itself minimises the edges, on all examples
+(``induction.cnf.fewest_edges``), and clingo does not optimise again. Both within
+``opt_conflicts`` conflicts: a model not proven to have the fewest edges is still returned.
 
 Where the count before was handed over, CaDiCaL starts on the next count ahead of its
 hand-over (``head_start``: ``handover``); the RM learnt is the same. ``learn(budget=...)``
@@ -226,9 +229,12 @@ class Inducer:
                 # count (unless the deadline or the prover comes first)
                 if self.prover:
                     prover.append(Prover(self, n, sub.maxpos, self.prover))
-                fsat, rm = self._settle(n, sub.maxpos, all_marks, deadline, refuted, early)
+                fsat, rm, fewest = self._settle(n, sub.maxpos, all_marks, deadline, refuted,
+                                                early)
                 if fsat is not None:
                     sat, finished = fsat, True
+                if fewest is not None:  # CaDiCaL minimised the edges on all examples
+                    optimising, finished = True, fewest
             stats = dict(rounds=rounds, solver_nodes=len(sub.nodes),
                          tree_nodes=self.tree.n_nodes, optimal=finished,
                          head_start=early is not None and self._settled_at == n)
@@ -285,7 +291,7 @@ class Inducer:
 
     def _settle(self, n: int, maxpos: int, all_marks: list[int], deadline: float | None,
                 stop: Callable[[], bool], early: Pending | None = None
-                ) -> tuple[bool | None, RewardMachine | None]:
+                ) -> tuple[bool | None, RewardMachine | None, bool | None]:
         """The hand-over of count ``n`` (``handover.settle``)."""
         return handover.settle(self, n, maxpos, all_marks, deadline, stop, early)
 

@@ -12,7 +12,10 @@ same traces still give the same RM. It runs in a subprocess (``python -m
 deeprm.induction.sat``, JSON on stdin and stdout) because python-sat's CaDiCaL cannot be
 interrupted: the deadline kills the process. :func:`start` returns a :class:`Pending`
 handle, so that the inducer can start CaDiCaL before it knows it needs the answer
-(``Inducer(head_start=True)``); :func:`solve` starts and waits.
+(``Inducer(head_start=True)``); :func:`solve` starts and waits. With
+``"optimise_conflicts"``, a model is followed by models with ever fewer edges, on all
+examples (``induction.cnf.fewest_edges``); each is written out as found, so a deadline
+during that search still gets the best model so far.
 
 With one event per label, rm.lp's machine reduces to a transition choice per (state,
 event): an edge's conjunction needs a positive literal and fires on a single event only if
@@ -22,7 +25,7 @@ make two edges with different events exclusive), so
 * ``d(u, a, w)``: event ``a`` takes non-final state ``u`` to ``w`` (``w = u``: no edge takes
   it, stay); exactly one ``w`` per ``(u, a)``;
 * one edge per ordered pair of states: at most one event takes ``u`` to a given ``w != u``;
-* ``x(v, u)``: prefix-tree node ``v`` is in state ``u``: exactly one; the root in u0; goal
+* ``x(v, u)``: prefix-tree node ``v`` is in state ``u``: at least one; the root in u0; goal
   nodes in uA (the last state), every other node not in uA (uA is absorbing);
 * ``x(p, u) & d(u, a, w) -> x(c, w)`` for every tree edge ``p -a-> c``;
 * symmetry breaking as rm.lp's: ``"bfs"`` (its default) numbers u1 .. u(n-2) in
@@ -30,6 +33,13 @@ make two edges with different events exclusive), so
   non-decreasing; siblings ordered by their edge's event; unused states last, without
   edges), ``"first-use"`` in order of first use along the node order (value precedence),
   ``"none"`` without (for measurements: LearnRM always breaks the symmetry).
+
+A node needs *at least* one state, not exactly one: the implications along the tree edges
+force every node's true state (the run of the RM that ``d`` defines) from the root down, so
+a node's other ``x`` can only add constraints, and any model's ``d`` is an RM that fits the
+examples. Without the at-most-one (a sequential counter per node) the CNF has about half
+the variables, and CaDiCaL's refutations and models came 1.5-6x faster (README, Learning
+reward machines); ``"node_states": "exactly-one"`` in the problem gives the former CNF.
 
 The CNF numbers the events by how many tree edges carry them, most first
 (:func:`event_problem`), so the breadth-first order's siblings, and CaDiCaL's variables,
@@ -41,9 +51,12 @@ machines). :func:`decide` answers in the propositions' indices.
 The problem (:func:`event_problem`) is ``{"parent": [...], "via": [...], "accept": [...],
 "events": k, "order": [...]}`` (``parent[c]``, ``via[c]``: node ``c``'s parent and the
 number of its event; node 0 is the root; ``order[i]``: the proposition index of event
-number ``i``) plus ``"n"``, ``"symmetry"`` and ``"solver"``; :func:`decide` answers
-``{"sat", "seconds", "conflicts", "vars", "clauses", "transitions"}``, the last a list of
-``[u, a, w]`` (``w != u``; ``a`` a proposition index) when satisfiable.
+number ``i``) plus ``"n"`` and, optional, ``"symmetry"``, ``"solver"``, ``"node_states"``
+and ``"optimise_conflicts"``; :func:`decide` answers
+``{"sat", "seconds", "conflicts", "vars", "clauses", "transitions", "edges", "optimal",
+"optimise_conflicts", "optimise_seconds"}``, ``transitions`` a list of ``[u, a, w]``
+(``w != u``; ``a`` a proposition index) when satisfiable, ``optimal`` whether the edge
+search proved its count the fewest (None without the search).
 """
 
 from __future__ import annotations
@@ -52,11 +65,13 @@ import json
 import os
 import subprocess
 import sys
+import threading
 import time
 from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 
+from deeprm.induction.cnf import encode, fewest_edges
 from deeprm.induction.tree import PrefixTree
 
 POLL = 0.02  # seconds between checks of the subprocess, the deadline and ``stop``
@@ -93,173 +108,99 @@ def with_order(problem: dict, order: list[int]) -> dict:
     return {**problem, "via": via, "order": order}
 
 
-def encode(parent: list[int], via: list[int], accept: set[int], k: int, n: int,
-           symmetry: str = "bfs"):
-    """The CNF (a list of clauses) and its variable pool for ``n`` states."""
-    from pysat.card import CardEnc, EncType
-    from pysat.formula import IDPool
-
-    pool, clauses = IDPool(), []
-    final, nonfinal = n - 1, range(n - 1)
-
-    def x(v: int, u: int) -> int:
-        return pool.id(("x", v, u))
-
-    def d(u: int, a: int, w: int) -> int:
-        return pool.id(("d", u, a, w))
-
-    def exactly_one(lits: list[int]) -> None:
-        clauses.extend(CardEnc.equals(lits=lits, bound=1, vpool=pool,
-                                      encoding=EncType.seqcounter).clauses)
-
-    nodes = len(parent)
-    for v in range(nodes):
-        if v in accept:
-            clauses.append([x(v, final)])
-        else:
-            exactly_one([x(v, u) for u in nonfinal])
-    clauses.append([x(0, 0)])
-    for u in nonfinal:
-        for a in range(k):
-            exactly_one([d(u, a, w) for w in range(n)])
-        for w in range(n):
-            if w != u:
-                lits = [d(u, a, w) for a in range(k)]
-                clauses.extend(CardEnc.atmost(lits=lits, bound=1, vpool=pool,
-                                              encoding=EncType.pairwise).clauses)
-    for c in range(1, nodes):
-        p, a = parent[c], via[c]
-        for u in nonfinal:
-            for w in range(n):
-                if (w == final) != (c in accept):
-                    clauses.append([-x(p, u), -d(u, a, w)])  # c's kind forbids w
-                else:
-                    clauses.append([-x(p, u), -d(u, a, w), x(c, w)])
-    if symmetry == "bfs":
-        clauses += bfs_order(pool, d, k, n)
-    elif symmetry == "first-use":
-        clauses += first_use_order(pool, x, [v for v in range(nodes) if v not in accept], n)
-    elif symmetry != "none":
-        raise ValueError(f"symmetry must be bfs, first-use or none, got {symmetry!r}")
-    return clauses, pool
-
-
-def bfs_order(pool, d, k: int, n: int) -> list[list[int]]:
-    """rm.lp's ``firstuse = 0`` over the non-final states 1 .. n-2."""
-    inner = range(n - 1)
-    clauses = []
-
-    def t(u: int, w: int) -> int:  # some event takes u to w
-        return pool.id(("t", u, w))
-
-    def par(w: int, u: int) -> int:  # u is w's smallest predecessor
-        return pool.id(("par", w, u))
-
-    def used(w: int) -> int:
-        return pool.id(("used", w))
-
-    for u in inner:
-        for w in inner:
-            if u != w:
-                events = [d(u, a, w) for a in range(k)]
-                clauses += [[-t(u, w)] + events] + [[-e, t(u, w)] for e in events]
-    for w in range(1, n - 1):
-        for u in range(w):
-            clauses += [[-par(w, u), t(u, w)], [par(w, u), -t(u, w)] + [t(j, w) for j in range(u)]]
-            clauses += [[-par(w, u), -t(j, w)] for j in range(u)]
-        clauses += [[-used(w)] + [par(w, u) for u in range(w)]]
-        clauses += [[used(w), -par(w, u)] for u in range(w)]
-        # an unused state has no edges in or out, and the states after it are unused too
-        clauses += [[used(w), d(w, a, w)] for a in range(k)]
-        clauses += [[used(w), -t(j, w)] for j in inner if j != w]
-        if w + 1 < n - 1:
-            clauses.append([used(w), -used(w + 1)])
-            for u in range(w):
-                clauses += [[-par(w, u), -par(w + 1, j)] for j in range(u)]  # parents ordered
-                clauses += [[-par(w, u), -par(w + 1, u), -d(u, a, w), -d(u, b, w + 1)]
-                            for a in range(k) for b in range(a)]  # siblings by event
-    return clauses
-
-
-def first_use_order(pool, x, order: list[int], n: int) -> list[list[int]]:
-    """rm.lp's ``firstuse = 1``: a node of ``order`` may be in u > 1 only if an earlier one
-    is in u - 1."""
-    clauses = []
-
-    def y(i: int, u: int) -> int:  # some node among order[: i + 1] is in u
-        return pool.id(("y", i, u))
-
-    for i, v in enumerate(order):
-        for u in range(1, n - 1):
-            clauses.append([-x(v, u), y(i, u)])
-            if i:
-                clauses += [[-y(i - 1, u), y(i, u)], [-y(i, u), y(i - 1, u), x(v, u)]]
-            else:
-                clauses.append([-y(i, u), x(v, u)])
-            if u > 1:
-                clauses.append([-x(v, u)] + ([y(i - 1, u - 1)] if i else []))
-    return clauses
-
-
-def decide(data: dict) -> dict:
-    """Solve one problem (module docstring) to the end; the answer as a dict."""
+def decide(data: dict, better: Callable[[dict], None] | None = None) -> dict:
+    """Solve one problem (module docstring) to the end; the answer as a dict. With
+    ``"optimise_conflicts": C`` (C > 0), a model is followed by models with fewer edges
+    (:func:`~deeprm.induction.cnf.fewest_edges`, C conflicts in all); ``better(answer)``
+    hears of each model before the last, as a provisional answer."""
     from pysat.solvers import Solver
 
     n, k = data["n"], data["events"]
     clauses, pool = encode(data["parent"], data["via"], set(data["accept"]), k, n,
-                           data.get("symmetry", "bfs"))
+                           data.get("symmetry", "bfs"), data.get("node_states", "at-least-one"))
+    order = data.get("order", range(k))  # event number -> proposition index
+    budget = data.get("optimise_conflicts", 0)
     t0 = time.perf_counter()
+
+    def answer(sat: bool, true: set[int], optimal: bool | None, spent: int | None) -> dict:
+        try:
+            conflicts = solver.accum_stats()["conflicts"] - (spent or 0)
+        except (NotImplementedError, KeyError, TypeError):  # e.g. Kissat's binding
+            conflicts = None
+        transitions = [[u, order[a], w] for u in range(n - 1) for a in range(k)
+                       for w in range(n) if w != u and pool.id(("d", u, a, w)) in true]
+        return {"sat": sat, "seconds": seconds, "conflicts": conflicts, "vars": pool.top,
+                "clauses": len(clauses), "transitions": transitions if sat else None,
+                "edges": len(transitions) if sat else None, "optimal": optimal,
+                "optimise_conflicts": spent, "optimise_seconds":
+                    None if spent is None else time.perf_counter() - t0 - seconds}
+
     with Solver(name=data.get("solver", "cadical195"), bootstrap_with=clauses) as solver:
         sat = bool(solver.solve())
         seconds = time.perf_counter() - t0
         true = {lit for lit in solver.get_model() or () if lit > 0} if sat else set()
+        if not (sat and budget):
+            return answer(sat, true, None, None)
+        if better is not None:
+            better(answer(True, true, False, 0))
         try:
-            stats = solver.accum_stats() or {}
-        except NotImplementedError:  # e.g. Kissat's binding exposes no statistics
-            stats = {}
-    order = data.get("order", range(k))  # event number -> proposition index
-    transitions = [[u, order[a], w] for u in range(n - 1) for a in range(k) for w in range(n)
-                   if w != u and pool.id(("d", u, a, w)) in true]
-    return {"sat": sat, "seconds": seconds, "conflicts": stats.get("conflicts"),
-            "vars": pool.top, "clauses": len(clauses),
-            "transitions": transitions if sat else None}
+            true, optimal, spent = fewest_edges(
+                solver, pool, n, k, true, budget, better and (
+                    lambda model, _: better(answer(True, model, False, 0))))
+        except NotImplementedError:  # a solver without conflict budgets: no edge search
+            return answer(True, true, None, None)
+        return answer(True, true, optimal, spent)
 
 
 class Pending:
     """A problem being decided by :func:`decide` in a subprocess of this interpreter
     (:func:`start`); :meth:`result` waits for the answer, :meth:`close` kills the
-    subprocess if it still runs."""
+    subprocess if it still runs. The child writes one JSON line per answer, provisional
+    ones (a model whose edges it is still reducing) before the last, and a thread here
+    keeps the latest, so that a deadline during the edge search still gets the model."""
 
-    def __init__(self, problem: dict) -> None:
+    def __init__(self, problem: dict, command: list[str] | None = None) -> None:
         # the child imports this very package, wherever the parent found it
         root = str(Path(__file__).resolve().parents[2])
         env = {**os.environ, "PYTHONPATH": os.pathsep.join(
             [root] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])}
-        self.proc = subprocess.Popen([sys.executable, "-m", "deeprm.induction.sat"],
+        command = command or [sys.executable, "-m", "deeprm.induction.sat"]  # (tests: any)
+        self.proc = subprocess.Popen(command,
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                      stderr=subprocess.PIPE, text=True, env=env)
+        self.latest: str | None = None  # the child's last complete line
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
         try:
             self.proc.stdin.write(json.dumps(problem))
             self.proc.stdin.close()
         except BrokenPipeError:  # the child died at once: result() reports why
             pass
 
+    def _read(self) -> None:
+        for line in self.proc.stdout:
+            if line.endswith("\n"):
+                self.latest = line
+
     def result(self, deadline: float | None = None,
                stop: Callable[[], bool] | None = None) -> dict | None:
-        """The answer, or None if ``deadline`` (a ``time.perf_counter()`` value) or
-        ``stop()`` comes first (the subprocess then runs on until :meth:`close`)."""
+        """The answer; if ``deadline`` (a ``time.perf_counter()`` value) or ``stop()``
+        comes first, the provisional answer so far (``"optimal": False``), or None if
+        there is none (the subprocess then runs on until :meth:`close`)."""
         proc = self.proc
         while proc.poll() is None:
             if (deadline is not None and time.perf_counter() >= deadline) or (
                     stop is not None and stop()):
-                return None
+                latest = self.latest
+                return None if latest is None else json.loads(latest)
             time.sleep(POLL)
-        out, err = proc.stdout.read(), proc.stderr.read()
-        if proc.returncode != 0:
+        self._reader.join()
+        err = proc.stderr.read()
+        if proc.returncode != 0 or self.latest is None:
             last = (err.strip().splitlines() or ["no output"])[-1]
             raise RuntimeError(f"the SAT subprocess (python -m deeprm.induction.sat) failed "
                                f"with exit code {proc.returncode}: {last}")
-        return json.loads(out)
+        return json.loads(self.latest)
 
     def close(self) -> None:
         """Kill the subprocess if it still runs (idempotent)."""
@@ -267,6 +208,7 @@ class Pending:
         if proc.poll() is None:
             proc.kill()
         proc.wait()
+        self._reader.join()
         for stream in (proc.stdin, proc.stdout, proc.stderr):
             stream.close()
 
@@ -279,7 +221,8 @@ def start(problem: dict) -> Pending:
 def solve(problem: dict, deadline: float | None = None,
           stop: Callable[[], bool] | None = None) -> dict | None:
     """:func:`decide` in a subprocess of this interpreter; None if ``deadline`` (a
-    ``time.perf_counter()`` value) or ``stop()`` comes first (the subprocess is killed)."""
+    ``time.perf_counter()`` value) or ``stop()`` comes first with no model yet (the
+    subprocess is killed; a provisional model is returned as :meth:`Pending.result`)."""
     pending = start(problem)
     try:
         return pending.result(deadline, stop)
@@ -287,9 +230,12 @@ def solve(problem: dict, deadline: float | None = None,
         pending.close()
 
 
+def _emit(answer: dict) -> None:
+    print(json.dumps(answer), flush=True)
+
+
 def main() -> None:
-    json.dump(decide(json.load(sys.stdin)), sys.stdout)
-    print()
+    _emit(decide(json.load(sys.stdin), better=_emit))
 
 
 if __name__ == "__main__":

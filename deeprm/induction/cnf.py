@@ -1,0 +1,159 @@
+"""The CNF of ``induction.sat``'s question, "is there an RM with n states?", for
+single-event traces (the variables and clauses are described in that module's docstring),
+and the search for its fewest edges (:func:`fewest_edges`)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from pysat.card import CardEnc, EncType, ITotalizer
+from pysat.formula import IDPool
+
+NODE_STATES = ("at-least-one", "exactly-one")  # how many x(v, u) a tree node may hold
+
+
+def encode(parent: list[int], via: list[int], accept: set[int], k: int, n: int,
+           symmetry: str = "bfs", node_states: str = "at-least-one"):
+    """The CNF (a list of clauses) and its variable pool for ``n`` states; ``node_states``:
+    at least one ``x(v, u)`` per node (the default) or exactly one (module docstring)."""
+    if node_states not in NODE_STATES:
+        raise ValueError(f"node_states must be one of {', '.join(NODE_STATES)}, "
+                         f"got {node_states!r}")
+    pool, clauses = IDPool(), []
+    final, nonfinal = n - 1, range(n - 1)
+
+    def x(v: int, u: int) -> int:
+        return pool.id(("x", v, u))
+
+    def d(u: int, a: int, w: int) -> int:
+        return pool.id(("d", u, a, w))
+
+    def exactly_one(lits: list[int]) -> None:
+        clauses.extend(CardEnc.equals(lits=lits, bound=1, vpool=pool,
+                                      encoding=EncType.seqcounter).clauses)
+
+    nodes = len(parent)
+    for v in range(nodes):
+        if v in accept:
+            clauses.append([x(v, final)])
+        elif node_states == "exactly-one":
+            exactly_one([x(v, u) for u in nonfinal])
+        else:
+            clauses.append([x(v, u) for u in nonfinal])
+    clauses.append([x(0, 0)])
+    for u in nonfinal:
+        for a in range(k):
+            exactly_one([d(u, a, w) for w in range(n)])
+        for w in range(n):
+            if w != u:
+                lits = [d(u, a, w) for a in range(k)]
+                clauses.extend(CardEnc.atmost(lits=lits, bound=1, vpool=pool,
+                                              encoding=EncType.pairwise).clauses)
+    for c in range(1, nodes):
+        p, a = parent[c], via[c]
+        for u in nonfinal:
+            for w in range(n):
+                if (w == final) != (c in accept):
+                    clauses.append([-x(p, u), -d(u, a, w)])  # c's kind forbids w
+                else:
+                    clauses.append([-x(p, u), -d(u, a, w), x(c, w)])
+    if symmetry == "bfs":
+        clauses += bfs_order(pool, d, k, n)
+    elif symmetry == "first-use":
+        clauses += first_use_order(pool, x, [v for v in range(nodes) if v not in accept], n)
+    elif symmetry != "none":
+        raise ValueError(f"symmetry must be bfs, first-use or none, got {symmetry!r}")
+    return clauses, pool
+
+
+def bfs_order(pool, d, k: int, n: int) -> list[list[int]]:
+    """rm.lp's ``firstuse = 0`` over the non-final states 1 .. n-2."""
+    inner = range(n - 1)
+    clauses = []
+
+    def t(u: int, w: int) -> int:  # some event takes u to w
+        return pool.id(("t", u, w))
+
+    def par(w: int, u: int) -> int:  # u is w's smallest predecessor
+        return pool.id(("par", w, u))
+
+    def used(w: int) -> int:
+        return pool.id(("used", w))
+
+    for u in inner:
+        for w in inner:
+            if u != w:
+                events = [d(u, a, w) for a in range(k)]
+                clauses += [[-t(u, w)] + events] + [[-e, t(u, w)] for e in events]
+    for w in range(1, n - 1):
+        for u in range(w):
+            clauses += [[-par(w, u), t(u, w)], [par(w, u), -t(u, w)] + [t(j, w) for j in range(u)]]
+            clauses += [[-par(w, u), -t(j, w)] for j in range(u)]
+        clauses += [[-used(w)] + [par(w, u) for u in range(w)]]
+        clauses += [[used(w), -par(w, u)] for u in range(w)]
+        # an unused state has no edges in or out, and the states after it are unused too
+        clauses += [[used(w), d(w, a, w)] for a in range(k)]
+        clauses += [[used(w), -t(j, w)] for j in inner if j != w]
+        if w + 1 < n - 1:
+            clauses.append([used(w), -used(w + 1)])
+            for u in range(w):
+                clauses += [[-par(w, u), -par(w + 1, j)] for j in range(u)]  # parents ordered
+                clauses += [[-par(w, u), -par(w + 1, u), -d(u, a, w), -d(u, b, w + 1)]
+                            for a in range(k) for b in range(a)]  # siblings by event
+    return clauses
+
+
+def first_use_order(pool, x, order: list[int], n: int) -> list[list[int]]:
+    """rm.lp's ``firstuse = 1``: a node of ``order`` may be in u > 1 only if an earlier one
+    is in u - 1."""
+    clauses = []
+
+    def y(i: int, u: int) -> int:  # some node among order[: i + 1] is in u
+        return pool.id(("y", i, u))
+
+    for i, v in enumerate(order):
+        for u in range(1, n - 1):
+            clauses.append([-x(v, u), y(i, u)])
+            if i:
+                clauses += [[-y(i - 1, u), y(i, u)], [-y(i, u), y(i - 1, u), x(v, u)]]
+            else:
+                clauses.append([-y(i, u), x(v, u)])
+            if u > 1:
+                clauses.append([-x(v, u)] + ([y(i - 1, u - 1)] if i else []))
+    return clauses
+
+
+def edge_count(pool, n: int, k: int, true: set[int]) -> int:
+    """The transitions ``u -a-> w != u`` of a model (``true``: its true variables)."""
+    return sum(1 for u in range(n - 1) for a in range(k) if pool.id(("d", u, a, u)) not in true)
+
+
+def fewest_edges(solver, pool, n: int, k: int, true: set[int], conflicts: int,
+                 better: Callable[[set[int], int], None] | None = None
+                 ) -> tuple[set[int], bool, int]:
+    """From a model of :func:`encode`'s CNF in ``solver`` (a python-sat solver;
+    ``true``: the model's true variables), models with fewer and fewer edges, each bound
+    one below the last model's count, within ``conflicts`` conflicts in all (a conflict
+    budget, so the result is deterministic). Returns the last model's true variables,
+    whether its edge count is proven the fewest (the next bound unsatisfiable), and the
+    conflicts spent; ``better(true, edges)`` hears of each improvement."""
+    best = edge_count(pool, n, k, true)
+    if best == 0:
+        return true, True, 0
+    edges = [-pool.id(("d", u, a, u)) for u in range(n - 1) for a in range(k)]
+    total = ITotalizer(lits=edges, ubound=best, top_id=pool.top)  # rhs[i]: over i edges
+    solver.append_formula(total.cnf.clauses)
+    start = spent = solver.accum_stats()["conflicts"]
+    while best > 0 and spent - start < conflicts:
+        solver.conf_budget(conflicts - (spent - start))
+        answer = solver.solve_limited(assumptions=[-total.rhs[best - 1]])
+        spent = solver.accum_stats()["conflicts"]
+        if answer is None:  # out of conflicts
+            break
+        if answer is False:
+            return true, True, spent - start
+        true = {lit for lit in solver.get_model() if lit > 0}
+        best = edge_count(pool, n, k, true)
+        if better is not None:
+            better(true, best)
+    return true, best == 0, spent - start
