@@ -38,8 +38,9 @@ A node needs *at least* one state, not exactly one: the implications along the t
 force every node's true state (the run of the RM that ``d`` defines) from the root down, so
 a node's other ``x`` can only add constraints, and any model's ``d`` is an RM that fits the
 examples. Without the at-most-one (a sequential counter per node) the CNF has about half
-the variables, and CaDiCaL's refutations and models came 1.5-6x faster (README, Learning
-reward machines); ``"node_states": "exactly-one"`` in the problem gives the former CNF.
+the variables, and CaDiCaL's two hard refutations measured came 1.8x and 2.3x faster
+(README, Learning reward machines); ``"node_states": "exactly-one"`` in the problem gives
+the former CNF.
 
 The CNF numbers the events by how many tree edges carry them, most first
 (:func:`event_problem`), so the breadth-first order's siblings, and CaDiCaL's variables,
