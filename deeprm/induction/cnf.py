@@ -123,24 +123,23 @@ def first_use_order(pool, x, order: list[int], n: int) -> list[list[int]]:
     return clauses
 
 
-def edge_count(pool, n: int, k: int, true: set[int]) -> int:
-    """The transitions ``u -a-> w != u`` of a model (``true``: its true variables)."""
-    return sum(1 for u in range(n - 1) for a in range(k) if pool.id(("d", u, a, u)) not in true)
-
-
 def fewest_edges(solver, pool, n: int, k: int, true: set[int], conflicts: int,
-                 better: Callable[[set[int], int], None] | None = None
+                 better: Callable[[set[int]], None] | None = None
                  ) -> tuple[set[int], bool, int]:
     """From a model of :func:`encode`'s CNF in ``solver`` (a python-sat solver;
     ``true``: the model's true variables), models with fewer and fewer edges, each bound
     one below the last model's count, within ``conflicts`` conflicts in all (a conflict
     budget, so the result is deterministic). Returns the last model's true variables,
     whether its edge count is proven the fewest (the next bound unsatisfiable), and the
-    conflicts spent; ``better(true, edges)`` hears of each improvement."""
-    best = edge_count(pool, n, k, true)
+    conflicts spent; ``better(true)`` hears of each improvement."""
+    edges = [-pool.id(("d", u, a, u)) for u in range(n - 1) for a in range(k)]  # u moves on a
+
+    def count(model: set[int]) -> int:
+        return sum(1 for lit in edges if -lit not in model)
+
+    best = count(true)
     if best == 0:
         return true, True, 0
-    edges = [-pool.id(("d", u, a, u)) for u in range(n - 1) for a in range(k)]
     total = ITotalizer(lits=edges, ubound=best, top_id=pool.top)  # rhs[i]: over i edges
     solver.append_formula(total.cnf.clauses)
     start = spent = solver.accum_stats()["conflicts"]
@@ -153,7 +152,7 @@ def fewest_edges(solver, pool, n: int, k: int, true: set[int], conflicts: int,
         if answer is False:
             return true, True, spent - start
         true = {lit for lit in solver.get_model() if lit > 0}
-        best = edge_count(pool, n, k, true)
+        best = count(true)
         if better is not None:
-            better(true, best)
+            better(true)
     return true, best == 0, spent - start

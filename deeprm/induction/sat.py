@@ -147,7 +147,7 @@ def decide(data: dict, better: Callable[[dict], None] | None = None) -> dict:
         try:
             true, optimal, spent = fewest_edges(
                 solver, pool, n, k, true, budget, better and (
-                    lambda model, _: better(answer(True, model, False, 0))))
+                    lambda model: better(answer(True, model, False, 0))))
         except NotImplementedError:  # a solver without conflict budgets: no edge search
             return answer(True, true, None, None)
         return answer(True, true, optimal, spent)
