@@ -4,6 +4,7 @@
                                 [--seeds N] [--symmetry bfs | first-use] [--solver cadical195]
                                 [--event-order frequency | index] [--no-clingo] [--no-sat]
                                 [--node-states at-least-one | exactly-one]
+                                [--suffix-pairs]
 
 Minimality costs a proof that one state fewer cannot fit the traces; near the true size
 that proof is where the time goes (README, Learning reward machines). This asks the same
@@ -21,7 +22,8 @@ Both sides break the symmetry of the states' names the same way (``--symmetry``:
 breadth-first order, the inducer's default, or its first-use order). The CNF numbers the
 events by how many tree edges carry them, most first, as in LearnRM (``--event-order
 index``: by proposition index, as rm.lp's), and asks each tree node for at least one state
-(``--node-states exactly-one``: exactly one, LearnRM's CNF before that).
+(``--node-states exactly-one``: exactly one, LearnRM's CNF before that), without the
+suffix-pair clauses (``--suffix-pairs``: with them, ``Inducer(suffix_pairs=True)``).
 
 Times are of the search alone (clingo's grounding and the CNF's construction excluded).
 
@@ -63,10 +65,10 @@ def run_clingo(inducer: Inducer, n: int, timeout: float) -> tuple[str, str]:
 
 
 def run_sat(problem: dict, n: int, solver: str, symmetry: str, timeout: float,
-            node_states: str = "at-least-one") -> tuple[str, str]:
+            node_states: str = "at-least-one", suffix_pairs: bool = False) -> tuple[str, str]:
     try:
         res = sat_solve({**problem, "n": n, "solver": solver, "symmetry": symmetry,
-                         "node_states": node_states},
+                         "node_states": node_states, "suffix_pairs": suffix_pairs},
                         time.perf_counter() + timeout)
     except RuntimeError as e:
         return f"error: {str(e).rsplit(': ', 1)[-1][:60]}", "-"
@@ -93,6 +95,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--node-states", choices=NODE_STATES, default="at-least-one",
                     help="the CNF's states per tree node: at least one (LearnRM's) or "
                     "exactly one")
+    ap.add_argument("--suffix-pairs", action="store_true",
+                    help="the CNF with its suffix-pair clauses (Inducer(suffix_pairs=True))")
     ap.add_argument("--no-clingo", action="store_true")
     ap.add_argument("--no-sat", action="store_true")
     args = ap.parse_args(argv)
@@ -121,7 +125,8 @@ def main(argv: list[str] | None = None) -> None:
             ours = ("skipped", "-") if args.no_clingo else run_clingo(inducer, n, args.timeout)
             log(f"[{case.name}] {n} states, clingo: {ours[0]} ({ours[1]} conflicts)")
             peer = ("skipped", "-") if problem is None else run_sat(
-                problem, n, args.solver, args.symmetry, args.timeout, args.node_states)
+                problem, n, args.solver, args.symmetry, args.timeout, args.node_states,
+                args.suffix_pairs)
             log(f"[{case.name}] {n} states, {args.solver}: {peer[0]} ({peer[1]} conflicts)")
             rows.append([case.name, str(inducer.tree.n_nodes), str(n), *ours, *peer])
     print(table(rows, COLUMNS), flush=True)

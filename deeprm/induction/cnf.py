@@ -13,9 +13,11 @@ NODE_STATES = ("at-least-one", "exactly-one")  # how many x(v, u) a tree node ma
 
 
 def encode(parent: list[int], via: list[int], accept: set[int], k: int, n: int,
-           symmetry: str = "bfs", node_states: str = "at-least-one"):
+           symmetry: str = "bfs", node_states: str = "at-least-one",
+           suffix_pairs: bool = False):
     """The CNF (a list of clauses) and its variable pool for ``n`` states; ``node_states``:
-    at least one ``x(v, u)`` per node (the default) or exactly one (module docstring)."""
+    at least one ``x(v, u)`` per node (the default) or exactly one (module docstring);
+    ``suffix_pairs``: no state holds both nodes of a :func:`pairs_of` pair."""
     if node_states not in NODE_STATES:
         raise ValueError(f"node_states must be one of {', '.join(NODE_STATES)}, "
                          f"got {node_states!r}")
@@ -57,6 +59,9 @@ def encode(parent: list[int], via: list[int], accept: set[int], k: int, n: int,
                     clauses.append([-x(p, u), -d(u, a, w)])  # c's kind forbids w
                 else:
                     clauses.append([-x(p, u), -d(u, a, w), x(c, w)])
+    if suffix_pairs:
+        clauses += [[-x(v, u), -x(w, u)] for v, w in sorted(pairs_of(parent, via, accept))
+                    for u in nonfinal]
     if symmetry == "bfs":
         clauses += bfs_order(pool, d, k, n)
     elif symmetry == "first-use":
@@ -64,6 +69,33 @@ def encode(parent: list[int], via: list[int], accept: set[int], k: int, n: int,
     elif symmetry != "none":
         raise ValueError(f"symmetry must be bfs, first-use or none, got {symmetry!r}")
     return clauses, pool
+
+
+def pairs_of(parent: list[int], via: list[int], accept: set[int]) -> set[tuple[int, int]]:
+    """Pairs ``(v, w)``, ``v < w``, of tree nodes that no RM puts in one state: the same
+    two or more events take one of them to a goal node and the other to a node that is
+    not one (an incomplete example, never in uA). An RM in one state at both would go on
+    to one state at both ends. One event is left out: there the transition clauses
+    already tell the two apart by unit propagation.
+
+    Goal nodes and the other nodes are walked up together, grouped by the events read
+    backwards from their ends (a joint suffix trie), so each group costs its size once."""
+    pairs: set[tuple[int, int]] = set()
+    # a group: ancestors of goal nodes and of other nodes, `depth` events up from their
+    # ends, along the same events
+    ends = range(1, len(parent))
+    stack = [([g for g in ends if g in accept], [z for z in ends if z not in accept], 0)]
+    while stack:
+        goals, others, depth = stack.pop()
+        if depth >= 2:
+            pairs.update((min(v, w), max(v, w)) for v in goals for w in others if v != w)
+        up: dict[int, tuple[list[int], list[int]]] = {}
+        for side, group in enumerate((goals, others)):
+            for v in group:
+                if v > 0:  # the root has no event above it
+                    up.setdefault(via[v], ([], []))[side].append(parent[v])
+        stack += [(vs, ws, depth + 1) for vs, ws in up.values() if vs and ws]
+    return pairs
 
 
 def bfs_order(pool, d, k: int, n: int) -> list[list[int]]:

@@ -39,7 +39,7 @@ def usable_cpus() -> int:
 def question(inducer: Inducer, n: int) -> dict:
     """The CNF's question (``induction.sat``) for ``n`` states on every example."""
     return {**event_problem(inducer.tree, inducer.propositions), "n": n,
-            "symmetry": inducer.symmetry,
+            "symmetry": inducer.symmetry, "suffix_pairs": inducer.suffix_pairs,
             "optimise_conflicts": inducer.opt_conflicts if inducer.optimise else 0}
 
 

@@ -19,6 +19,9 @@ where CaDiCaL found the count's model, CaDiCaL itself minimises the edges, on al
 (``induction.cnf.fewest_edges``), and clingo does not optimise again. Both within
 ``opt_conflicts`` conflicts: a model not proven to have the fewest edges is still returned.
 
+``suffix_pairs=True`` adds the CNF's suffix-pair clauses (``induction.sat``; off by
+default, README, Learning reward machines).
+
 Where the count before was handed over, CaDiCaL starts on the next count ahead of its
 hand-over (``head_start``: ``handover``); the RM learnt is the same. ``learn(budget=...)``
 bounds a whole call, all state counts together.
@@ -87,6 +90,7 @@ class Inducer:
         symmetry: str = "bfs",
         full_solver: str = "cadical",
         head_start: bool | None = None,
+        suffix_pairs: bool = False,
     ) -> None:
         if not propositions or len(set(propositions)) != len(propositions):
             raise ValueError(f"propositions must be distinct and non-empty: {propositions}")
@@ -123,6 +127,7 @@ class Inducer:
         self.direct = direct and noise == 0
         self.symmetry = symmetry
         self.full_solver = full_solver  # who settles a hard state count (single events)
+        self.suffix_pairs = suffix_pairs  # the CNF's suffix-pair clauses (induction.sat)
         # CaDiCaL ahead of a hand-over (_head_start); by default where 2+ CPUs are ours
         self.head_start = handover.usable_cpus() > 1 if head_start is None else head_start
         self.n_states = 2
