@@ -75,8 +75,8 @@ def pairs_of(parent: list[int], via: list[int], accept: set[int]) -> set[tuple[i
     """Pairs ``(v, w)``, ``v < w``, of tree nodes that no RM puts in one state: the same
     two or more events take one of them to a goal node and the other to a node that is
     not one (an incomplete example, never in uA). An RM in one state at both would go on
-    to one state at both ends. One event is left out: there the transition clauses
-    already tell the two apart by unit propagation.
+    to one state at both ends. Suffixes of one event are left out: for those the
+    transition clauses already tell the two nodes apart by unit propagation.
 
     Goal nodes and the other nodes are walked up together, grouped by the events read
     backwards from their ends (a joint suffix trie), so each group costs its size once."""
