@@ -5,6 +5,7 @@
                                    [--prover CONFIG | none] [--repeat K]
                                    [--seeds N] [--symmetry bfs | first-use]
                                    [--full-solver cadical | clingo] [--no-head-start]
+                                   [--suffix-pairs]
 
 Cases (``--cases`` takes names or shell patterns, e.g. ``'rand-*'``):
 
@@ -132,7 +133,7 @@ def inducer_for(traces: TraceSet, propositions: tuple[str, ...], budget: float,
     """A fresh inducer with ``traces`` added (not timed: Algorithm 1 adds traces as they
     come, and the peer's examples are likewise prepared before its clock starts).
     ``options``: more of :class:`Inducer`'s keywords (prover, symmetry, full_solver,
-    head_start)."""
+    head_start, suffix_pairs)."""
     inducer = Inducer(propositions, max_states=MAX_STATES, timeout=budget,
                       optimise=optimise, **options)
     inducer.add(traces)
@@ -347,6 +348,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--no-head-start", dest="head_start", action="store_false",
                     help="start CaDiCaL only when the subset rounds hand a state count over, "
                     "never beside them (Inducer(head_start=False): one core)")
+    ap.add_argument("--suffix-pairs", action="store_true",
+                    help="CaDiCaL's CNF with its suffix-pair clauses "
+                    "(Inducer(suffix_pairs=True); off by default)")
     args = ap.parse_args(argv)
     if args.repeat < 1:
         ap.error(f"--repeat must be >= 1, got {args.repeat}")
@@ -372,7 +376,7 @@ def main(argv: list[str] | None = None) -> None:
         gc.collect()  # not inside the timed calls: making the traces left garbage behind
         ours = run_ours(case, traces, args.timeout, args.optimise, args.repeat, prover=prover,
                         symmetry=args.symmetry, full_solver=args.full_solver,
-                        head_start=args.head_start)
+                        head_start=args.head_start, suffix_pairs=args.suffix_pairs)
         peer, speedup = "unavailable", "-"
         if python is not None:
             peer, peer_s = run_peer(python, traces, peer_timeout, args.repeat)
