@@ -5,7 +5,7 @@
                                    [--prover CONFIG | none] [--repeat K]
                                    [--seeds N] [--symmetry bfs | first-use]
                                    [--full-solver cadical | clingo] [--no-head-start]
-                                   [--suffix-pairs]
+                                   [--no-suffix-pairs]
 
 Cases (``--cases`` takes names or shell patterns, e.g. ``'rand-*'``):
 
@@ -348,9 +348,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--no-head-start", dest="head_start", action="store_false",
                     help="start CaDiCaL only when the subset rounds hand a state count over, "
                     "never beside them (Inducer(head_start=False): one core)")
-    ap.add_argument("--suffix-pairs", action="store_true",
-                    help="CaDiCaL's CNF with its suffix-pair clauses "
-                    "(Inducer(suffix_pairs=True); off by default)")
+    ap.add_argument("--suffix-pairs", action=argparse.BooleanOptionalAction, default=True,
+                    help="CaDiCaL's CNF with its suffix-pair clauses (the default); "
+                    "--no-suffix-pairs: without them (Inducer(suffix_pairs=False))")
     args = ap.parse_args(argv)
     if args.repeat < 1:
         ap.error(f"--repeat must be >= 1, got {args.repeat}")

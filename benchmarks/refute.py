@@ -4,7 +4,7 @@
                                 [--seeds N] [--symmetry bfs | first-use] [--solver cadical195]
                                 [--event-order frequency | index] [--no-clingo] [--no-sat]
                                 [--node-states at-least-one | exactly-one]
-                                [--suffix-pairs]
+                                [--no-suffix-pairs]
 
 Minimality costs a proof that one state fewer cannot fit the traces; near the true size
 that proof is where the time goes (README, Learning reward machines). This asks the same
@@ -22,8 +22,9 @@ Both sides break the symmetry of the states' names the same way (``--symmetry``:
 breadth-first order, the inducer's default, or its first-use order). The CNF numbers the
 events by how many tree edges carry them, most first, as in LearnRM (``--event-order
 index``: by proposition index, as rm.lp's), and asks each tree node for at least one state
-(``--node-states exactly-one``: exactly one, LearnRM's CNF before that), without the
-suffix-pair clauses (``--suffix-pairs``: with them, ``Inducer(suffix_pairs=True)``).
+(``--node-states exactly-one``: exactly one, LearnRM's CNF before that), with the
+suffix-pair clauses as LearnRM's (``--no-suffix-pairs``: without them,
+``Inducer(suffix_pairs=False)``).
 
 Times are of the search alone (clingo's grounding and the CNF's construction excluded).
 
@@ -65,7 +66,7 @@ def run_clingo(inducer: Inducer, n: int, timeout: float) -> tuple[str, str]:
 
 
 def run_sat(problem: dict, n: int, solver: str, symmetry: str, timeout: float,
-            node_states: str = "at-least-one", suffix_pairs: bool = False) -> tuple[str, str]:
+            node_states: str = "at-least-one", suffix_pairs: bool = True) -> tuple[str, str]:
     try:
         res = sat_solve({**problem, "n": n, "solver": solver, "symmetry": symmetry,
                          "node_states": node_states, "suffix_pairs": suffix_pairs},
@@ -95,8 +96,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--node-states", choices=NODE_STATES, default="at-least-one",
                     help="the CNF's states per tree node: at least one (LearnRM's) or "
                     "exactly one")
-    ap.add_argument("--suffix-pairs", action="store_true",
-                    help="the CNF with its suffix-pair clauses (Inducer(suffix_pairs=True))")
+    ap.add_argument("--suffix-pairs", action=argparse.BooleanOptionalAction, default=True,
+                    help="the CNF with its suffix-pair clauses (LearnRM's); --no-suffix-pairs: "
+                    "without them (Inducer(suffix_pairs=False))")
     ap.add_argument("--no-clingo", action="store_true")
     ap.add_argument("--no-sat", action="store_true")
     args = ap.parse_args(argv)

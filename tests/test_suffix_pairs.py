@@ -76,7 +76,8 @@ def test_the_pairs_leave_the_answers_as_they_were(symmetry):
     pairs = pairs_of(problem["parent"], problem["via"], set(problem["accept"]))
     for n in range(size - 2, size + 1):
         with_pairs = sat.decide({**problem, "n": n, "suffix_pairs": True})
-        without = sat.decide({**problem, "n": n})  # off by default
+        without = sat.decide({**problem, "n": n, "suffix_pairs": False})
+        assert sat.decide({**problem, "n": n})["clauses"] == with_pairs["clauses"]  # default
         assert with_pairs["sat"] == without["sat"] == (n == size), f"{n} states"
         assert with_pairs["clauses"] == without["clauses"] + len(pairs) * (n - 1)
     rm = event_rm(with_pairs["transitions"], size, inducer.propositions)
@@ -86,7 +87,7 @@ def test_the_pairs_leave_the_answers_as_they_were(symmetry):
 
 def test_learnrm_with_the_pairs_learns_the_same_rm(monkeypatch):
     """Every count handed over to CaDiCaL (slice_conflicts=1), with and without the pairs:
-    the same minimal RM, and the pairs reach the CNF's question only when asked for."""
+    the same minimal RM, and the pairs reach the CNF's question unless switched off."""
     truth = random_rm(6, 7, 0)
     traces = rm_walk_traces(truth, 500, seed=0)
     asked = []
@@ -95,8 +96,10 @@ def test_learnrm_with_the_pairs_learns_the_same_rm(monkeypatch):
                         lambda problem: asked.append(problem["suffix_pairs"]) or
                         real_start(problem))
     kw = dict(propositions=truth.propositions, slice_conflicts=1)
-    plain, paired = learn_rm(traces, **kw), learn_rm(traces, suffix_pairs=True, **kw)
-    assert True in asked and False in asked
+    plain = learn_rm(traces, suffix_pairs=False, **kw)
+    assert set(asked) == {False}
+    paired = learn_rm(traces, **kw)  # the default
+    assert set(asked) == {False, True}
     assert plain.status == paired.status == "ok"
     assert [c.sat for c in paired.calls] == [c.sat for c in plain.calls] == [False] * 4 + [True]
     assert equivalent(paired.rm, truth, labels="events")[0]

@@ -14,10 +14,10 @@ NODE_STATES = ("at-least-one", "exactly-one")  # how many x(v, u) a tree node ma
 
 def encode(parent: list[int], via: list[int], accept: set[int], k: int, n: int,
            symmetry: str = "bfs", node_states: str = "at-least-one",
-           suffix_pairs: bool = False):
+           suffix_pairs: bool = True):
     """The CNF (a list of clauses) and its variable pool for ``n`` states; ``node_states``:
     at least one ``x(v, u)`` per node (the default) or exactly one (module docstring);
-    ``suffix_pairs``: no state holds both nodes of a :func:`pairs_of` pair."""
+    ``suffix_pairs`` (the default): no state holds both nodes of a :func:`pairs_of` pair."""
     if node_states not in NODE_STATES:
         raise ValueError(f"node_states must be one of {', '.join(NODE_STATES)}, "
                          f"got {node_states!r}")

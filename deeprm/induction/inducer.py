@@ -19,8 +19,8 @@ where CaDiCaL found the count's model, CaDiCaL itself minimises the edges, on al
 (``induction.cnf.fewest_edges``), and clingo does not optimise again. Both within
 ``opt_conflicts`` conflicts: a model not proven to have the fewest edges is still returned.
 
-``suffix_pairs=True`` adds the CNF's suffix-pair clauses (``induction.sat``; off by
-default, README, Learning reward machines).
+The CNF has its suffix-pair clauses (``induction.sat``; ``suffix_pairs=False``: without
+them, README, Learning reward machines).
 
 Where the count before was handed over, CaDiCaL starts on the next count ahead of its
 hand-over (``head_start``: ``handover``); the RM learnt is the same. ``learn(budget=...)``
@@ -90,7 +90,7 @@ class Inducer:
         symmetry: str = "bfs",
         full_solver: str = "cadical",
         head_start: bool | None = None,
-        suffix_pairs: bool = False,
+        suffix_pairs: bool = True,
     ) -> None:
         if not propositions or len(set(propositions)) != len(propositions):
             raise ValueError(f"propositions must be distinct and non-empty: {propositions}")

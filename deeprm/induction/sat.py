@@ -28,7 +28,7 @@ make two edges with different events exclusive), so
 * ``x(v, u)``: prefix-tree node ``v`` is in state ``u``: at least one; the root in u0; goal
   nodes in uA (the last state), every other node not in uA (uA is absorbing);
 * ``x(p, u) & d(u, a, w) -> x(c, w)`` for every tree edge ``p -a-> c``;
-* with ``"suffix_pairs": true`` (``Inducer(suffix_pairs=True)``; off by default), no
+* unless ``"suffix_pairs": false`` (``Inducer(suffix_pairs=False)``), no
   state holds both nodes of a suffix pair (``induction.cnf.pairs_of``: the same two or
   more events take one node to a goal node and the other to a node that is not one).
   They keep every answer: an RM in one state at both would be in one state at both ends,
@@ -36,8 +36,8 @@ make two edges with different events exclusive), so
   dropped (below). The transition clauses reach such a pair only by deciding the
   transitions between, and the examples tell states apart only through their goal
   traces; with these clauses CaDiCaL alone found two 10-state models it had not found
-  in 150 s, but inside LearnRM they turned none of the timeouts measured (README,
-  Learning reward machines);
+  in 150 s, and LearnRM learnt one more RM of 12 in each of the 10- and 12-state seed
+  tables (README, Learning reward machines);
 * symmetry breaking as rm.lp's: ``"bfs"`` (its default) numbers u1 .. u(n-2) in
   breadth-first order of the RM (a state's parent is its smallest predecessor; parents
   non-decreasing; siblings ordered by their edge's event; unused states last, without
@@ -63,7 +63,7 @@ The problem (:func:`event_problem`) is ``{"parent": [...], "via": [...], "accept
 "events": k, "order": [...]}`` (``parent[c]``, ``via[c]``: node ``c``'s parent and the
 number of its event; node 0 is the root; ``order[i]``: the proposition index of event
 number ``i``) plus ``"n"`` and, optional, ``"symmetry"``, ``"solver"``, ``"node_states"``,
-``"suffix_pairs"`` (default false) and ``"optimise_conflicts"``; :func:`decide` answers
+``"suffix_pairs"`` (default true) and ``"optimise_conflicts"``; :func:`decide` answers
 ``{"sat", "seconds", "conflicts", "vars", "clauses", "transitions", "edges", "optimal",
 "optimise_conflicts", "optimise_seconds"}``, ``transitions`` a list of ``[u, a, w]``
 (``w != u``; ``a`` a proposition index) when satisfiable, ``optimal`` whether the edge
@@ -129,7 +129,7 @@ def decide(data: dict, better: Callable[[dict], None] | None = None) -> dict:
     n, k = data["n"], data["events"]
     clauses, pool = encode(data["parent"], data["via"], set(data["accept"]), k, n,
                            data.get("symmetry", "bfs"), data.get("node_states", "at-least-one"),
-                           data.get("suffix_pairs", False))
+                           data.get("suffix_pairs", True))
     order = data.get("order", range(k))  # event number -> proposition index
     budget = data.get("optimise_conflicts", 0)
     t0 = time.perf_counter()
