@@ -8,7 +8,7 @@ import itertools
 
 import pytest
 
-from deeprm.induction import handover, sat
+from deeprm.induction import cnf, handover, sat
 from deeprm.induction.cnf import pairs_of
 from deeprm.induction.collect import random_rm, rm_walk_traces
 from deeprm.induction.decode import event_rm
@@ -52,6 +52,26 @@ def test_the_pairs_are_those_of_a_brute_force():
     expected = brute_force(parent, via, accept)
     assert len(expected) > 10  # the case has pairs to find
     assert pairs_of(parent, via, accept) == expected
+
+
+def test_a_limit_keeps_a_subset_within_it_and_the_cnf_its_answers(monkeypatch):
+    """A capped walk gives some of the pairs, never more than the limit; the CNF takes
+    ``PAIRS_PER_NODE`` a node at most and still answers as the truth says."""
+    size = 5
+    _, _, inducer = tree_of(size, 6, 2, 300)
+    problem = sat.event_problem(inducer.tree, inducer.propositions)
+    parent, via, accept = problem["parent"], problem["via"], set(problem["accept"])
+    full, nodes = pairs_of(parent, via, accept), len(parent)
+    per_node = len(full) / 3 / nodes  # the CNF's own cap, set to bind here
+    capped = pairs_of(parent, via, accept, limit=per_node * nodes)
+    assert 0 < len(capped) <= len(full) / 3 and capped < full
+    assert pairs_of(parent, via, accept, limit=10**9) == full
+    monkeypatch.setattr(cnf, "PAIRS_PER_NODE", per_node)
+    without = sat.decide({**problem, "n": size, "suffix_pairs": False})
+    for n in (size - 1, size):
+        answer = sat.decide({**problem, "n": n})
+        assert answer["sat"] == (n == size)
+    assert answer["clauses"] == without["clauses"] + len(capped) * (size - 1)
 
 
 def test_the_true_rms_run_never_puts_a_pair_in_one_state():

@@ -10,6 +10,11 @@ from pysat.card import CardEnc, EncType, ITotalizer
 from pysat.formula import IDPool
 
 NODE_STATES = ("at-least-one", "exactly-one")  # how many x(v, u) a tree node may hold
+# the suffix pairs encode takes, at most, per tree node: their clauses (pairs x (n-1)) then
+# number at most 12/n times the transition clauses (nodes x (n-1) x n), where unbounded they
+# grow with the square of the tree (tb-global-walk: 5.4 pairs a node from 3,000 walks, 18
+# from 10,000, 53 from 30,000; every case of benchmarks/induction.py has at most 10.4)
+PAIRS_PER_NODE = 12
 
 
 def encode(parent: list[int], via: list[int], accept: set[int], k: int, n: int,
@@ -17,7 +22,8 @@ def encode(parent: list[int], via: list[int], accept: set[int], k: int, n: int,
            suffix_pairs: bool = True):
     """The CNF (a list of clauses) and its variable pool for ``n`` states; ``node_states``:
     at least one ``x(v, u)`` per node (the default) or exactly one (module docstring);
-    ``suffix_pairs`` (the default): no state holds both nodes of a :func:`pairs_of` pair."""
+    ``suffix_pairs`` (the default): no state holds both nodes of a :func:`pairs_of` pair,
+    up to ``PAIRS_PER_NODE`` pairs a tree node."""
     if node_states not in NODE_STATES:
         raise ValueError(f"node_states must be one of {', '.join(NODE_STATES)}, "
                          f"got {node_states!r}")
@@ -60,8 +66,8 @@ def encode(parent: list[int], via: list[int], accept: set[int], k: int, n: int,
                 else:
                     clauses.append([-x(p, u), -d(u, a, w), x(c, w)])
     if suffix_pairs:
-        clauses += [[-x(v, u), -x(w, u)] for v, w in sorted(pairs_of(parent, via, accept))
-                    for u in nonfinal]
+        pairs = pairs_of(parent, via, accept, limit=PAIRS_PER_NODE * nodes)
+        clauses += [[-x(v, u), -x(w, u)] for v, w in sorted(pairs) for u in nonfinal]
     if symmetry == "bfs":
         clauses += bfs_order(pool, d, k, n)
     elif symmetry == "first-use":
@@ -71,7 +77,8 @@ def encode(parent: list[int], via: list[int], accept: set[int], k: int, n: int,
     return clauses, pool
 
 
-def pairs_of(parent: list[int], via: list[int], accept: set[int]) -> set[tuple[int, int]]:
+def pairs_of(parent: list[int], via: list[int], accept: set[int],
+             limit: int | None = None) -> set[tuple[int, int]]:
     """Pairs ``(v, w)``, ``v < w``, of tree nodes that no RM puts in one state: the same
     two or more events take one of them to a goal node and the other to a node that is
     not one (an incomplete example, never in uA). An RM in one state at both would go on
@@ -79,7 +86,11 @@ def pairs_of(parent: list[int], via: list[int], accept: set[int]) -> set[tuple[i
     transition clauses already tell the two nodes apart by unit propagation.
 
     Goal nodes and the other nodes are walked up together, grouped by the events read
-    backwards from their ends (a joint suffix trie), so each group costs its size once."""
+    backwards from their ends (a joint suffix trie), so each group costs its size once.
+
+    ``limit``: at most that many pairs. A group whose pairs would pass it adds none (any
+    subset of the pairs keeps every answer); the walk goes on to the smaller groups above
+    it, so the cost stays that of the walk."""
     pairs: set[tuple[int, int]] = set()
     # a group: ancestors of goal nodes and of other nodes, `depth` events up from their
     # ends, along the same events
@@ -87,7 +98,7 @@ def pairs_of(parent: list[int], via: list[int], accept: set[int]) -> set[tuple[i
     stack = [([g for g in ends if g in accept], [z for z in ends if z not in accept], 0)]
     while stack:
         goals, others, depth = stack.pop()
-        if depth >= 2:
+        if depth >= 2 and (limit is None or len(pairs) + len(goals) * len(others) <= limit):
             pairs.update((min(v, w), max(v, w)) for v in goals for w in others if v != w)
         up: dict[int, tuple[list[int], list[int]]] = {}
         for side, group in enumerate((goals, others)):
