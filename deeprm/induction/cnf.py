@@ -78,7 +78,7 @@ def encode(parent: list[int], via: list[int], accept: set[int], k: int, n: int,
 
 
 def pairs_of(parent: list[int], via: list[int], accept: set[int],
-             limit: int | None = None) -> set[tuple[int, int]]:
+             limit: float | None = None) -> set[tuple[int, int]]:
     """Pairs ``(v, w)``, ``v < w``, of tree nodes that no RM puts in one state: the same
     two or more events take one of them to a goal node and the other to a node that is
     not one (an incomplete example, never in uA). An RM in one state at both would go on

@@ -36,8 +36,8 @@ make two edges with different events exclusive), so
   dropped (below). The transition clauses reach such a pair only by deciding the
   transitions between, and the examples tell states apart only through their goal
   traces; with these clauses CaDiCaL alone found a 10-state model (rand-10-s6) it had
-  not found in 150 s, and LearnRM learnt one more RM of 12 in each of the 10- and 12-state seed
-  tables (README, Learning reward machines);
+  not found in 150 s, and LearnRM learnt one more RM of 12 in each of the 10- and
+  12-state seed tables (README, Learning reward machines);
 * symmetry breaking as rm.lp's: ``"bfs"`` (its default) numbers u1 .. u(n-2) in
   breadth-first order of the RM (a state's parent is its smallest predecessor; parents
   non-decreasing; siblings ordered by their edge's event; unused states last, without
