@@ -48,10 +48,13 @@ def _flag(args: list[str], name: str) -> str | None:
 
 
 def main(cfg: Config) -> int:
-    from deeprm.training.run import train
+    from deeprm.training import rundir
 
     try:
-        train(cfg)
+        prepared = rundir.prepare(cfg)  # bad input fails here, before torch loads (seconds)
+        from deeprm.training.run import train
+
+        train(prepared.cfg, prepared)
     except (ValueError, FileExistsError, FileNotFoundError) as err:
         print(f"train.py: error: {err}", file=sys.stderr)
         return 2

@@ -1,12 +1,17 @@
+import os
+
 import pytest
 import torch
 
 from deeprm.envs.named import get_map
 
+# one torch thread per pytest-xdist worker (they share the cores), else two
+THREADS = 1 if int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1")) > 1 else 2
+
 
 @pytest.fixture(autouse=True)
 def _threads():
-    torch.set_num_threads(2)
+    torch.set_num_threads(THREADS)
 
 
 @pytest.fixture(scope="session")

@@ -16,7 +16,7 @@ from deeprm.induction.collect import (
     rm_walk_traces,
 )
 from deeprm.induction.synthetic import is_minimal
-from deeprm.induction.traces import TraceSet
+from deeprm.induction.traces import TraceSet, misfits
 from deeprm.rm import from_event_transitions, is_event_rm, task_rms
 from deeprm.tasks import local_propositions, team_propositions
 
@@ -200,8 +200,7 @@ def test_rm_walk_traces_are_consistent_with_the_rm():
     rm = random_rm(8, 8, 3)
     ts = rm_walk_traces(rm, 300, length=(5, 30), seed=1)
     assert ts.propositions == rm.propositions
-    assert all(rm.accepts(t) for t in ts.goal)
-    assert not any(rm.accepts(t) for t in ts.incomplete)
+    assert misfits(rm, ts) == ([], [])
     assert all(len(t) <= 30 for t in ts.goal | ts.incomplete)
     longest_incomplete = {t for t in ts.incomplete if not any(t == g[: len(t)] for g in ts.goal)}
     assert all(len(t) >= 5 for t in longest_incomplete)

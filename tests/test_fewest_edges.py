@@ -18,6 +18,7 @@ from deeprm.induction.collect import random_rm, rm_walk_traces
 from deeprm.induction.decode import event_rm
 from deeprm.induction.handover import question
 from deeprm.induction.inducer import Inducer, learn_rm
+from deeprm.induction.traces import misfits
 
 TRUTH = random_rm(7, 8, seed=0)
 TRACES = rm_walk_traces(TRUTH, 300, seed=0)  # CaDiCaL's first 7-state model: 14 edges
@@ -49,8 +50,7 @@ def test_the_edge_search_reaches_a_proven_fewest(problem):
     assert fits_with_at_most(problem, best["edges"])
     assert not fits_with_at_most(problem, best["edges"] - 1)
     rm = event_rm(best["transitions"], 7, TRUTH.propositions)
-    assert all(rm.accepts(t) for t in TRACES.goal)
-    assert not any(rm.accepts(t) for t in TRACES.incomplete)
+    assert misfits(rm, TRACES) == ([], [])
     again = sat.decide({**problem, "optimise_conflicts": 100_000})
     assert again["transitions"] == best["transitions"]  # deterministic
 
@@ -94,8 +94,7 @@ def test_learnrm_keeps_cadicals_fewest_edges_without_clingos_optimisation(monkey
     fewest = sat.decide({**sat.event_problem(inducer.tree, inducer.propositions), "n": 7,
                          "optimise_conflicts": 100_000})["edges"]
     assert len(res.rm.edges) == fewest
-    assert all(res.rm.accepts(t) for t in TRACES.goal)
-    assert not any(res.rm.accepts(t) for t in TRACES.incomplete)
+    assert misfits(res.rm, TRACES) == ([], [])
     plain = Inducer(TRUTH.propositions, optimise=False)
     plain.add(TRACES)
     assert question(plain, 7)["optimise_conflicts"] == 0  # no edge search then

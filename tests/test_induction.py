@@ -9,8 +9,8 @@ from deeprm.induction.__main__ import main as cli
 from deeprm.induction.collect import collect_isolated
 from deeprm.induction.global_rm import learn_global
 from deeprm.induction.inducer import Inducer, learn_rm
-from deeprm.induction.synthetic import rm_walk_traces
-from deeprm.induction.traces import TraceError, TraceSet, strip_empty
+from deeprm.induction.synthetic import random_rm, rm_walk_traces
+from deeprm.induction.traces import TraceError, TraceSet, misfits, strip_empty
 from deeprm.induction.tree import build_tree
 from deeprm.rm import equivalent, task_rms
 from deeprm.tasks import local_propositions
@@ -68,6 +68,22 @@ def test_prefix_tree_strips_empty_labels_and_shares_prefixes():
 
 
 # -- learning ---------------------------------------------------------------------------
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_misfits_are_the_traces_accepts_gets_wrong(seed):
+    """misfits (one delta_u per trace) agrees with rm.accepts trace by trace, on walks of
+    one machine judged by another, with counterexamples whose prefixes are not examples."""
+    truth, judge = random_rm(6, 6, seed), random_rm(6, 6, seed + 10)
+    ts = rm_walk_traces(truth, 150, seed=seed)
+    for t in list(ts.goal)[:10]:
+        ts.add_incomplete(t + t)  # extends a goal trace; its longer prefixes are no examples
+    want = ([t for t in ts.goal if not judge.accepts(t)],
+            [t for t in ts.incomplete if judge.accepts(t)])
+    got = misfits(judge, ts)
+    assert got[0] and got[1]  # the judge gets some of each wrong
+    assert [set(x) for x in got] == [set(x) for x in want]
+    assert misfits(truth, rm_walk_traces(truth, 150, seed=seed)) == ([], [])
+
+
 @pytest.mark.parametrize("truth", TB_LOCAL + RV_LOCAL, ids=["A1", "A2", "A3", "R1", "R2"])
 def test_learns_the_papers_local_rms_when_traces_suffice(truth):
     ts = rm_walk_traces(truth, 400, seed=1)
@@ -75,8 +91,7 @@ def test_learns_the_papers_local_rms_when_traces_suffice(truth):
     assert res.status == "ok"
     targets = [truth] + ([without_back_edge(truth)] if "a2lr" in truth.propositions else [])
     assert any(equivalent(res.rm, t, labels="events")[0] for t in targets), str(res.rm)
-    assert all(res.rm.accepts(t) for t in ts.goal)
-    assert not any(res.rm.accepts(t) for t in ts.incomplete)
+    assert misfits(res.rm, ts) == ([], [])
 
 
 def test_minimality_one_state_fewer_is_unsatisfiable():
@@ -202,5 +217,4 @@ def test_hand_over_to_all_examples_keeps_the_rm_minimal_and_consistent():
     assert handed.status == "ok"
     assert handed.rm.n_states == default.rm.n_states == TB_LOCAL[1].n_states
     assert [c.n_states for c in handed.calls] == [c.n_states for c in default.calls]
-    assert all(handed.rm.accepts(t) for t in ts.goal)
-    assert not any(handed.rm.accepts(t) for t in ts.incomplete)
+    assert misfits(handed.rm, ts) == ([], [])

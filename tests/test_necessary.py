@@ -12,7 +12,7 @@ from deeprm.induction.necessary import (
     with_necessary_events,
     without,
 )
-from deeprm.induction.traces import TraceSet, as_trace
+from deeprm.induction.traces import TraceSet, as_trace, misfits
 from deeprm.rm import equivalent, from_text, task_rms
 from deeprm.tasks import local_propositions, shared_propositions
 
@@ -79,8 +79,7 @@ def test_env_traces_give_the_papers_rms_with_the_hypothesis_and_two_states_witho
     truth = TB_LOCAL[agent]
     target = truth if agent == 0 else without_back_edges(truth)
     assert equivalent(res.rm, target, labels="events")[0], str(res.rm)
-    assert all(res.rm.accepts(t) for t in train.goal)
-    assert not any(res.rm.accepts(t) for t in train.incomplete)
+    assert misfits(res.rm, train) == ([], [])
     shared = shared_propositions("three-buttons", 3, agent)
     res = learn_rm(with_necessary_events(train, among=shared), propositions=props, timeout=60)
     assert equivalent(res.rm, chain(props, SHARED_CHAINS[agent]), labels="events")[0], \

@@ -14,7 +14,7 @@ from deeprm.induction.collect import random_rm, rm_walk_traces
 from deeprm.induction.decode import event_rm
 from deeprm.induction.inducer import Inducer, learn_rm
 from deeprm.induction.solver import Solver
-from deeprm.induction.traces import TraceSet
+from deeprm.induction.traces import TraceSet, misfits
 from deeprm.rm import RewardMachine, equivalent
 from deeprm.rm.machine import Edge
 
@@ -77,8 +77,7 @@ def test_any_event_numbering_gives_the_same_answers_and_fitting_rms(size, props,
             answer = sat.decide({**numbered, "n": n})
             assert answer["sat"] == (n == size), f"{n} states, order {list(order)}"
         rm = event_rm(answer["transitions"], size, inducer.propositions)
-        assert all(rm.accepts(t) for t in traces.goal)
-        assert not any(rm.accepts(t) for t in traces.incomplete)
+        assert misfits(rm, traces) == ([], [])
 
 
 @pytest.mark.parametrize("symmetry", ["bfs", "first-use", "none"])
@@ -97,8 +96,7 @@ def test_at_least_one_state_per_node_answers_as_exactly_one(symmetry):
         assert alo["clauses"] < eo["clauses"] and alo["vars"] <= eo["vars"]
     assert alo["vars"] < eo["vars"]  # at n = 5 the at-most-one needs a counter
     rm = event_rm(alo["transitions"], size, inducer.propositions)
-    assert all(rm.accepts(t) for t in traces.goal)
-    assert not any(rm.accepts(t) for t in traces.incomplete)
+    assert misfits(rm, traces) == ([], [])
     with pytest.raises(ValueError, match="node_states must be one of"):
         sat.decide({**problem, "n": 3, "node_states": "exactly-two"})
 
@@ -109,8 +107,7 @@ def test_a_cnf_model_is_an_rm_that_fits_every_trace():
     assert answer["sat"] and answer["transitions"]
     rm = event_rm(answer["transitions"], 6, inducer.propositions)
     assert rm.n_states == 6
-    assert all(rm.accepts(t) for t in TRACES.goal)
-    assert not any(rm.accepts(t) for t in TRACES.incomplete)
+    assert misfits(rm, TRACES) == ([], [])
 
 
 def test_the_deadline_kills_the_subprocess():
@@ -163,8 +160,7 @@ def test_multi_event_traces_are_handed_over_to_clingo(monkeypatch):
     handed = learn_rm(PAIR_TRACES, propositions=PAIR.propositions, slice_conflicts=1)
     assert settled and not cnf_calls  # handed over, to clingo
     assert handed.status == "ok" and handed.rm.n_states == 4
-    assert all(handed.rm.accepts(t) for t in PAIR_TRACES.goal)
-    assert not any(handed.rm.accepts(t) for t in PAIR_TRACES.incomplete)
+    assert misfits(handed.rm, PAIR_TRACES) == ([], [])
 
 
 def test_an_unknown_full_solver_is_one_clear_error():

@@ -13,6 +13,7 @@ from deeprm.induction.cnf import pairs_of
 from deeprm.induction.collect import random_rm, rm_walk_traces
 from deeprm.induction.decode import event_rm
 from deeprm.induction.inducer import Inducer, learn_rm
+from deeprm.induction.traces import misfits
 from deeprm.rm import equivalent
 
 
@@ -101,8 +102,7 @@ def test_the_pairs_leave_the_answers_as_they_were(symmetry):
         assert with_pairs["sat"] == without["sat"] == (n == size), f"{n} states"
         assert with_pairs["clauses"] == without["clauses"] + len(pairs) * (n - 1)
     rm = event_rm(with_pairs["transitions"], size, inducer.propositions)
-    assert all(rm.accepts(t) for t in traces.goal)
-    assert not any(rm.accepts(t) for t in traces.incomplete)
+    assert misfits(rm, traces) == ([], [])
 
 
 def test_learnrm_with_the_pairs_learns_the_same_rm(monkeypatch):

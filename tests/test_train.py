@@ -97,6 +97,17 @@ def test_bad_input_fails_cleanly(tmp_path):
     assert proc.returncode != 0 and "magic" in proc.stderr
 
 
+def test_bad_input_fails_before_torch_loads(tmp_path):
+    """train.py checks flags, map and run directory first: a typo costs a fraction of a
+    second, not the seconds torch and TorchRL take to import."""
+    code = ("import sys; sys.argv = ['train.py', '--task', 'no-such-map', '--out', sys.argv[1]]; "
+            "import runpy\ntry:\n runpy.run_path('train.py', run_name='__main__')\n"
+            "except SystemExit as e:\n print(e.code, 'torch' in sys.modules)")
+    proc = subprocess.run([sys.executable, "-c", code, str(tmp_path / "x")], cwd=ROOT,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.stdout.split() == ["2", "False"], proc.stdout + proc.stderr
+
+
 def test_device_cuda_without_a_gpu_fails_cleanly(tmp_path):
     import torch
 

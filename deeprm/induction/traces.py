@@ -21,6 +21,10 @@ import tempfile
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from deeprm.rm import RewardMachine
 
 Label = frozenset[str]
 Trace = tuple[Label, ...]
@@ -169,6 +173,37 @@ class TraceSet:
         except OSError as e:
             raise TraceError(f"{path}: cannot read trace file: {e.strerror}") from e
         return cls.loads(text, str(path), propositions)
+
+
+def misfits(rm: RewardMachine, traces: TraceSet) -> tuple[list[Trace], list[Trace]]:
+    """The goal traces whose traversal by ``rm`` does not end in uA, and the incomplete
+    traces whose traversal does; ``rm`` fits the examples when both lists are empty.
+
+    Traces are taken shortest first, each continuing from its longest prefix seen already:
+    on a prefix-closed set this is one ``delta_u`` per trace, not one per trace and step
+    (``all(rm.accepts(t) ...)`` over ThreeButtons' 70,000 incomplete prefixes: seconds).
+    """
+    end: dict[Trace, str] = {}  # the last state of every trace done
+
+    def last_state(trace: Trace) -> str:
+        for k in range(len(trace) - 1, 0, -1):
+            u = end.get(trace[:k])
+            if u is not None:
+                break
+        else:
+            k, u = 0, rm.u0
+        for label in trace[k:]:
+            u = rm.delta_u(u, label)
+        return u
+
+    wrong: tuple[list[Trace], list[Trace]] = ([], [])
+    kinds = (traces.goal, traces.incomplete)
+    for k, t in sorted(((k, t) for k, kind in enumerate(kinds) for t in kind),
+                       key=lambda x: len(x[1])):
+        end[t] = last_state(t)
+        if (end[t] == rm.uA) != (k == 0):
+            wrong[k].append(t)
+    return sorted(wrong[0], key=_order), sorted(wrong[1], key=_order)
 
 
 def _order(trace: Trace) -> tuple:

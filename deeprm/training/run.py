@@ -8,13 +8,11 @@ team is evaluated acting together, a metrics row is written, new RMs are saved, 
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import random
 import sys
 import time
 from pathlib import Path
-from typing import IO
 
 import numpy as np
 import torch
@@ -116,35 +114,10 @@ class Run:
         np.random.set_state(state["numpy_rng"])
 
 
-def _prepare(cfg: Config) -> tuple[Config, Path, bool, IO[str]]:
-    """The config and directory of the run; True when resuming; the run directory's lock
-    (held until the process ends, so two processes never write one run)."""
-    if cfg.resume is not None:
-        run_dir = Path(cfg.resume)
-        path = run_dir / "config.json"
-        if not path.exists():
-            raise FileNotFoundError(f"{path}: not a run directory (no config.json)")
-        held = rundir.lock(run_dir)
-        saved = Config.from_json(path.read_text())
-        # progress, recording and the test-only kill switch come from this command line
-        resumed = dataclasses.replace(saved, progress=cfg.progress, rerun=cfg.rerun,
-                                      debug_kill_at=cfg.debug_kill_at)
-        return resumed, run_dir, True, held
-    run_dir = cfg.run_dir()
-    if (run_dir / "config.json").exists() and not cfg.overwrite:
-        raise FileExistsError(f"{run_dir} already holds a run: pass --resume {run_dir} to "
-                              f"continue it, --overwrite to replace it, or another --out")
-    held = rundir.lock(run_dir)
-    rundir.clear(run_dir)
-    rundir.write_atomic(run_dir / "config.json", cfg.to_json())
-    return cfg, run_dir, False, held
-
-
-def train(cfg: Config) -> Path:
-    """Run (or resume) the training described by ``cfg``; returns the run directory."""
-    cfg.validate()
-    get_map(cfg.task)  # a bad --task fails before anything is written
-    cfg, run_dir, resuming, _held = _prepare(cfg)
+def train(cfg: Config, prepared: rundir.Prepared | None = None) -> Path:
+    """Run (or resume) the training described by ``cfg``; returns the run directory.
+    ``prepared``: :func:`rundir.prepare`'s answer for ``cfg``, when the caller took it."""
+    cfg, run_dir, resuming, _held = prepared or rundir.prepare(cfg)
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     random.seed(cfg.seed)

@@ -1,5 +1,8 @@
 """A run's directory: config, metrics, learnt RMs, checkpoints.
 
+:func:`prepare` checks a config and takes its directory before torch loads (bad input fails
+fast); the rest writes and reads the files:
+
     config.json      the full Config of the run
     metrics.jsonl    one row per team evaluation (deterministic: same seed, same file)
     timing.jsonl     wall-clock per evaluation (steps/s, inducer seconds): not deterministic
@@ -14,17 +17,55 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import shutil
 from pathlib import Path
-from typing import IO
+from typing import IO, NamedTuple
 
-import torch
-
+from deeprm.config import Config
+from deeprm.envs.named import get_map
 from deeprm.rm import RewardMachine, dumps, to_dot
 
 CHECKPOINT = "checkpoint.pt"
+
+
+class Prepared(NamedTuple):
+    """A run about to start: its config, its directory, whether it resumes, and the
+    directory's lock (held until the process ends, so two processes never write one run)."""
+
+    cfg: Config
+    dir: Path
+    resuming: bool
+    held: IO[str]
+
+
+def prepare(cfg: Config) -> Prepared:
+    """Check ``cfg`` (flags, map, run directory) and take the run directory: a new run's
+    ``config.json`` is written, a resumed run's read back. Imports no torch, so bad input
+    fails in a fraction of a second (``train.py`` calls this before loading torch)."""
+    cfg.validate()
+    get_map(cfg.task)  # a bad --task fails before anything is written
+    if cfg.resume is not None:
+        run_dir = Path(cfg.resume)
+        path = run_dir / "config.json"
+        if not path.exists():
+            raise FileNotFoundError(f"{path}: not a run directory (no config.json)")
+        held = lock(run_dir)
+        saved = Config.from_json(path.read_text())
+        # progress, recording and the test-only kill switch come from this command line
+        resumed = dataclasses.replace(saved, progress=cfg.progress, rerun=cfg.rerun,
+                                      debug_kill_at=cfg.debug_kill_at)
+        return Prepared(resumed, run_dir, True, held)
+    run_dir = cfg.run_dir()
+    if (run_dir / "config.json").exists() and not cfg.overwrite:
+        raise FileExistsError(f"{run_dir} already holds a run: pass --resume {run_dir} to "
+                              f"continue it, --overwrite to replace it, or another --out")
+    held = lock(run_dir)
+    clear(run_dir)
+    write_atomic(run_dir / "config.json", cfg.to_json())
+    return Prepared(cfg, run_dir, False, held)
 
 
 def lock(run_dir: Path) -> IO[str]:
@@ -84,6 +125,8 @@ def write_rm(folder: Path, stem: str, rm: RewardMachine) -> None:
 
 
 def save_checkpoint(run_dir: Path, state: dict) -> None:
+    import torch
+
     tmp = run_dir / (CHECKPOINT + ".tmp")
     torch.save(state, tmp)
     os.replace(tmp, run_dir / CHECKPOINT)
@@ -93,4 +136,6 @@ def load_checkpoint(run_dir: Path) -> dict:
     path = run_dir / CHECKPOINT
     if not path.exists():
         raise FileNotFoundError(f"{path}: no checkpoint to resume from")
+    import torch
+
     return torch.load(path, weights_only=False)
