@@ -178,6 +178,7 @@ def test_noise_mode_tolerates_flipped_labels():
     tolerant = learn_rm(noisy, noise=2, timeout=60)
     assert tolerant.status == "ok" and 1 <= tolerant.violated <= 2
     assert equivalent(tolerant.rm, truth, labels="events")[0]
+    assert misfits(tolerant.rm, noisy) == (sorted(flipped, key=len), [])
     try:  # without noise the flipped traces either contradict others or cost states
         strict = learn_rm(noisy, timeout=60)
         assert strict.rm is None or strict.rm.n_states > truth.n_states
@@ -204,6 +205,14 @@ def test_cli(tmp_path, capsys):
     assert learnt["initial"] == "u0" and learnt["final"] == "uA" and len(learnt["states"]) == 4
     assert "4 states: sat" in err and "3 states: unsat" in err
     assert cli([str(path), "--max-states", "3"]) == 1
+    noisy = tmp_path / "noisy.jsonl"
+    with open(noisy, "a") as f:  # one incomplete trace mislabelled as a goal trace
+        f.write(path.read_text() + '{"outcome": "goal", "labels": [["a3br"], ["br"]]}\n')
+    assert cli([str(noisy), "--noise", "1"]) == 0
+    err = capsys.readouterr().err
+    assert "1 example(s) given up" in err
+    assert [x for x in err.splitlines() if "given up:" in x] == \
+        ['  given up: goal [["a3br"], ["br"]]']
     bad = tmp_path / "bad.jsonl"
     bad.write_text("not json\n")
     assert cli([str(bad)]) == 2 and "bad.jsonl:1: not valid JSON" in capsys.readouterr().err

@@ -1,17 +1,19 @@
 """``python -m deeprm.induction TRACES.jsonl``: learn the minimal RM of a trace file.
 
 Prints the learnt RM (text format by default; ``--json`` in the RM JSON schema, ``--dot``
-for Graphviz) on stdout and, on stderr, each state count tried with its outcome and time.
+for Graphviz) on stdout and, on stderr, each state count tried with its outcome and time
+(with ``--noise``, also the example traces the RM gives up: up to 5 of each outcome).
 Exit status: 0 learnt, 1 no RM found (timeout or ``--max-states``), 2 bad input.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 
 from deeprm.induction.inducer import Inducer
-from deeprm.induction.traces import TraceError, TraceSet
+from deeprm.induction.traces import TraceError, TraceSet, misfits
 from deeprm.rm import RMError, to_dot, to_json, to_text
 
 
@@ -58,9 +60,21 @@ def main(argv: list[str] | None = None) -> int:
                             if result.violated else ""), file=sys.stderr)
     if result.rm is None:
         return 1
+    if result.violated:
+        _given_up(result.rm, traces)
     print(to_json(result.rm) if args.json else to_dot(result.rm) if args.dot
           else to_text(result.rm), end="" if args.json or args.dot else "")
     return 0
+
+
+def _given_up(rm, traces: TraceSet, show: int = 5) -> None:
+    """On stderr: the goal traces ``rm`` does not accept and the incomplete ones it does."""
+    for outcome, wrong in zip(("goal", "incomplete"), misfits(rm, traces), strict=True):
+        for t in wrong[:show]:
+            print(f"  given up: {outcome} {json.dumps([sorted(label) for label in t])}",
+                  file=sys.stderr)
+        if len(wrong) > show:
+            print(f"  given up: {len(wrong) - show} more {outcome} traces", file=sys.stderr)
 
 
 if __name__ == "__main__":
