@@ -351,6 +351,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--suffix-pairs", action=argparse.BooleanOptionalAction, default=True,
                     help="CaDiCaL's CNF with its suffix-pair clauses (the default); "
                     "--no-suffix-pairs: without them (Inducer(suffix_pairs=False))")
+    ap.add_argument("--degree-rungs", action=argparse.BooleanOptionalAction, default=True,
+                    help="CaDiCaL first under out-degree bounds (the default; "
+                    "cnf.solve_by_degree); --no-degree-rungs: without them")
     args = ap.parse_args(argv)
     if args.repeat < 1:
         ap.error(f"--repeat must be >= 1, got {args.repeat}")
@@ -376,7 +379,8 @@ def main(argv: list[str] | None = None) -> None:
         gc.collect()  # not inside the timed calls: making the traces left garbage behind
         ours = run_ours(case, traces, args.timeout, args.optimise, args.repeat, prover=prover,
                         symmetry=args.symmetry, full_solver=args.full_solver,
-                        head_start=args.head_start, suffix_pairs=args.suffix_pairs)
+                        head_start=args.head_start, suffix_pairs=args.suffix_pairs,
+                        **({} if args.degree_rungs else {"degree_rungs": ()}))
         peer, speedup = "unavailable", "-"
         if python is not None:
             peer, peer_s = run_peer(python, traces, peer_timeout, args.repeat)

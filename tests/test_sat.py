@@ -5,6 +5,7 @@ with it as without it."""
 from __future__ import annotations
 
 import time
+from collections import Counter
 
 import pytest
 
@@ -108,6 +109,53 @@ def test_a_cnf_model_is_an_rm_that_fits_every_trace():
     rm = event_rm(answer["transitions"], 6, inducer.propositions)
     assert rm.n_states == 6
     assert misfits(rm, TRACES) == ([], [])
+
+
+def out_degrees(transitions: list[list[int]]) -> list[int]:
+    """How many events move each state (a transition ``[u, a, w]`` is one, ``w != u``)."""
+    moves: dict[int, int] = {}
+    for u, _, _ in transitions:
+        moves[u] = moves.get(u, 0) + 1
+    return sorted(moves.values())
+
+
+@pytest.mark.parametrize("size,props,seed", [(4, 6, 1), (5, 6, 2), (6, 7, 0)])
+def test_out_degree_rungs_keep_every_answer(size, props, seed):
+    """Bounds first (cnf.solve_by_degree), then none: the same answer at every count, a
+    model that fits, found under its bound where it says so; a bound no RM meets (0) or a
+    rung out of conflicts (50) falls through to the unbounded search."""
+    truth = random_rm(size, props, seed)
+    traces = rm_walk_traces(truth, 300, seed=seed)
+    problem = sat.event_problem(inducer_with(traces, truth.propositions).tree,
+                                truth.propositions)
+    widest = max(Counter(e.src for e in truth.edges).values())  # the truth's out-degree
+    bounds = []
+    for n in range(2, size + 1):
+        plain = sat.decide({**problem, "n": n})
+        for rungs in ([[0, 10**6]], [[1, 50], [2, 50]], [[widest, 10**6]]):
+            got = sat.decide({**problem, "n": n, "degree_rungs": rungs})
+            assert got["sat"] == plain["sat"], f"{n} states, rungs {rungs}"
+            if got["sat"]:
+                rm = event_rm(got["transitions"], n, truth.propositions)
+                assert misfits(rm, traces) == ([], [])
+                if got["bound"] is not None:
+                    assert max(out_degrees(got["transitions"])) <= got["bound"]
+            bounds.append((n, rungs[0][0], got["bound"]))
+    assert (size, 0, None) in bounds  # no RM has every state stay on every event
+    assert (size, widest, widest) in bounds  # the truth meets its own out-degree
+    assert not plain["sat"] or plain["bound"] is None
+
+
+def test_learnrm_learns_the_same_size_with_and_without_degree_rungs(monkeypatch):
+    cnf_calls = spy(monkeypatch, "sat_start")
+    kw = dict(propositions=TRUTH.propositions, slice_conflicts=1)
+    with_rungs, without = learn_rm(TRACES, **kw), learn_rm(TRACES, degree_rungs=(), **kw)
+    assert [c[0]["degree_rungs"] for c in cnf_calls][:1] == [[[2, 10_000], [3, 50_000],
+                                                              [4, 50_000]]]
+    assert cnf_calls[-1][0]["degree_rungs"] == []
+    assert [c.sat for c in with_rungs.calls] == [c.sat for c in without.calls]
+    assert with_rungs.rm.n_states == without.rm.n_states == TRUTH.n_states
+    assert misfits(with_rungs.rm, TRACES) == ([], [])
 
 
 def test_the_deadline_kills_the_subprocess():

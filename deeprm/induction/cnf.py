@@ -15,6 +15,8 @@ NODE_STATES = ("at-least-one", "exactly-one")  # how many x(v, u) a tree node ma
 # grow with the square of the tree (tb-global-walk: 5.4 pairs a node from 3,000 walks, 18
 # from 10,000, 53 from 30,000; every case of benchmarks/induction.py has at most 10.4)
 PAIRS_PER_NODE = 12
+# solve_by_degree's default rungs: (at most K moving events per state, conflicts)
+DEGREE_RUNGS = ((2, 10_000), (3, 50_000), (4, 50_000))
 
 
 def encode(parent: list[int], via: list[int], accept: set[int], k: int, n: int,
@@ -164,6 +166,41 @@ def first_use_order(pool, x, order: list[int], n: int) -> list[list[int]]:
             if u > 1:
                 clauses.append([-x(v, u)] + ([y(i - 1, u - 1)] if i else []))
     return clauses
+
+
+def solve_by_degree(solver, pool, n: int, k: int, rungs: list[tuple[int, int]]
+                    ) -> tuple[bool, int | None]:
+    """Solve the CNF in ``solver`` (python-sat), first under "every state moves on at most
+    ``K`` events" for each ``(K, conflicts)`` of ``rungs`` (assumptions on totalizers,
+    within that many conflicts each), then without a bound. Returns whether the CNF is
+    satisfiable and the bound its model was found under (None: none).
+
+    Any model is a model of the CNF (a bound only narrows the search), and
+    "unsatisfiable" under a bound counts only when the bound's assumptions are not in its
+    core, so the answer is the CNF's own: minimality is untouched. Random RMs move on few
+    of their events in each state (1-3 of 6-10), and CaDiCaL found the 10-state models
+    that it had not found in 150 s within seconds under a bound of 3 (README, Learning
+    reward machines). Deterministic: the rungs are conflict budgets."""
+    if rungs:
+        top = max(bound for bound, _ in rungs)
+        totals = []
+        for u in range(n - 1):
+            moves = [-pool.id(("d", u, a, u)) for a in range(k)]  # u moves on a
+            total = ITotalizer(lits=moves, ubound=top, top_id=pool.top)
+            pool.top = total.top_id
+            solver.append_formula(total.cnf.clauses)
+            totals.append(total)
+        for bound, conflicts in rungs:
+            if bound >= k:
+                break
+            solver.conf_budget(conflicts)
+            assumptions = [-t.rhs[bound] for t in totals if bound < len(t.rhs)]
+            answer = solver.solve_limited(assumptions=assumptions)
+            if answer:
+                return True, bound
+            if answer is False and not solver.get_core():
+                return False, None  # unsatisfiable whatever the bound
+    return bool(solver.solve()), None
 
 
 def fewest_edges(solver, pool, n: int, k: int, true: set[int], conflicts: int,

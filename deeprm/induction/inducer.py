@@ -20,7 +20,9 @@ where CaDiCaL found the count's model, CaDiCaL itself minimises the edges, on al
 ``opt_conflicts`` conflicts: a model not proven to have the fewest edges is still returned.
 
 The CNF has its suffix-pair clauses (``induction.sat``; ``suffix_pairs=False``: without
-them, README, Learning reward machines).
+them, README, Learning reward machines), and CaDiCaL searches it first under bounds on the
+events each state moves on (``degree_rungs``: ``induction.cnf.solve_by_degree``; ``()``:
+without); the answer is the CNF's own either way, so the state count stays minimal.
 
 Where the count before was handed over, CaDiCaL starts on the next count ahead of its
 hand-over (``head_start``: ``handover``); the RM learnt is the same. ``learn(budget=...)``
@@ -52,6 +54,7 @@ import time
 from collections.abc import Callable, Sequence
 
 from deeprm.induction import handover
+from deeprm.induction.cnf import DEGREE_RUNGS
 from deeprm.induction.decode import clingo_rm
 from deeprm.induction.result import CallStats, InductionResult
 from deeprm.induction.sat import Pending
@@ -91,6 +94,7 @@ class Inducer:
         full_solver: str = "cadical",
         head_start: bool | None = None,
         suffix_pairs: bool = True,
+        degree_rungs: tuple[tuple[int, int], ...] = DEGREE_RUNGS,
     ) -> None:
         if not propositions or len(set(propositions)) != len(propositions):
             raise ValueError(f"propositions must be distinct and non-empty: {propositions}")
@@ -128,6 +132,8 @@ class Inducer:
         self.symmetry = symmetry
         self.full_solver = full_solver  # who settles a hard state count (single events)
         self.suffix_pairs = suffix_pairs  # the CNF's suffix-pair clauses (induction.sat)
+        # CaDiCaL's search under out-degree bounds first (cnf.solve_by_degree)
+        self.degree_rungs = tuple(tuple(r) for r in degree_rungs)
         # CaDiCaL ahead of a hand-over (_head_start); by default where 2+ CPUs are ours
         self.head_start = handover.usable_cpus() > 1 if head_start is None else head_start
         self.n_states = 2

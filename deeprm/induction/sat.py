@@ -63,10 +63,12 @@ The problem (:func:`event_problem`) is ``{"parent": [...], "via": [...], "accept
 "events": k, "order": [...]}`` (``parent[c]``, ``via[c]``: node ``c``'s parent and the
 number of its event; node 0 is the root; ``order[i]``: the proposition index of event
 number ``i``) plus ``"n"`` and, optional, ``"symmetry"``, ``"solver"``, ``"node_states"``,
-``"suffix_pairs"`` (default true) and ``"optimise_conflicts"``; :func:`decide` answers
-``{"sat", "seconds", "conflicts", "vars", "clauses", "transitions", "edges", "optimal",
-"optimise_conflicts", "optimise_seconds"}``, ``transitions`` a list of ``[u, a, w]``
-(``w != u``; ``a`` a proposition index) when satisfiable, ``optimal`` whether the edge
+``"suffix_pairs"`` (default true), ``"degree_rungs"`` (``[[K, conflicts], ...]``, default
+none: :func:`~deeprm.induction.cnf.solve_by_degree`) and ``"optimise_conflicts"``;
+:func:`decide` answers ``{"sat", "seconds", "conflicts", "vars", "clauses", "transitions",
+"edges", "bound", "optimal", "optimise_conflicts", "optimise_seconds"}``, ``transitions`` a
+list of ``[u, a, w]`` (``w != u``; ``a`` a proposition index) when satisfiable, ``bound``
+the out-degree bound its model was found under (None: none), ``optimal`` whether the edge
 search proved its count the fewest (None without the search).
 """
 
@@ -82,7 +84,7 @@ from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 
-from deeprm.induction.cnf import encode, fewest_edges
+from deeprm.induction.cnf import encode, fewest_edges, solve_by_degree
 from deeprm.induction.tree import PrefixTree
 
 POLL = 0.02  # seconds between checks of the subprocess, the deadline and ``stop``
@@ -143,12 +145,13 @@ def decide(data: dict, better: Callable[[dict], None] | None = None) -> dict:
                        for w in range(n) if w != u and pool.id(("d", u, a, w)) in true]
         return {"sat": sat, "seconds": seconds, "conflicts": conflicts, "vars": pool.top,
                 "clauses": len(clauses), "transitions": transitions if sat else None,
-                "edges": len(transitions) if sat else None, "optimal": optimal,
+                "edges": len(transitions) if sat else None, "bound": bound, "optimal": optimal,
                 "optimise_conflicts": spent, "optimise_seconds":
                     None if spent is None else time.perf_counter() - t0 - seconds}
 
     with Solver(name=data.get("solver", "cadical195"), bootstrap_with=clauses) as solver:
-        sat = bool(solver.solve())
+        sat, bound = solve_by_degree(solver, pool, n, k,
+                                     [tuple(r) for r in data.get("degree_rungs", [])])
         seconds = time.perf_counter() - t0
         true = {lit for lit in solver.get_model() or () if lit > 0} if sat else set()
         if not (sat and budget):
