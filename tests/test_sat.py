@@ -158,6 +158,12 @@ def test_learnrm_learns_the_same_size_with_and_without_degree_rungs(monkeypatch)
     assert misfits(with_rungs.rm, TRACES) == ([], [])
 
 
+@pytest.mark.parametrize("rungs", [((2,),), ((-1, 100),), ((2, 0),), ((2.5, 100),)])
+def test_bad_degree_rungs_are_one_clear_error(rungs):
+    with pytest.raises(ValueError, match="degree_rungs must be \\(K, conflicts\\) pairs"):
+        Inducer(TRUTH.propositions, degree_rungs=rungs)
+
+
 def test_the_deadline_kills_the_subprocess():
     inducer = inducer_with(TRACES, TRUTH.propositions)
     problem = {**sat.event_problem(inducer.tree, inducer.propositions), "n": 5}

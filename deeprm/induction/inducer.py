@@ -106,6 +106,11 @@ class Inducer:
             raise ValueError(f"timeout must be positive, got {timeout}")
         if symmetry not in SYMMETRY:
             raise ValueError(f"symmetry must be one of {', '.join(SYMMETRY)}, got {symmetry!r}")
+        for rung in degree_rungs:
+            if (len(rung) != 2 or not all(isinstance(x, int) for x in rung)
+                    or rung[0] < 0 or rung[1] < 1):
+                raise ValueError(f"degree_rungs must be (K, conflicts) pairs of integers, "
+                                 f"K >= 0 and conflicts >= 1, got {rung!r}")
         if full_solver not in FULL_SOLVERS:
             raise ValueError(f"full_solver must be one of {', '.join(FULL_SOLVERS)}, "
                              f"got {full_solver!r}")
