@@ -9,13 +9,14 @@ from __future__ import annotations
 import sys
 
 import pytest
+from pysat.formula import IDPool
 from pysat.solvers import Solver
 
 import deeprm.induction.handover as handover_module
 from deeprm.induction import sat
 from deeprm.induction.cnf import encode
 from deeprm.induction.collect import random_rm, rm_walk_traces
-from deeprm.induction.cubes import bfs_cubes, met
+from deeprm.induction.cubes import CubeTree, bfs_cubes, met
 from deeprm.induction.decode import event_rm
 from deeprm.induction.inducer import Inducer, learn_rm
 from deeprm.induction.traces import misfits
@@ -48,11 +49,21 @@ def test_the_cubes_are_exactly_the_rows_of_u0_in_breadth_first_order(n, k, event
     assert set(map(frozenset, cubes)) == rows
 
 
+def _refuted(problem: dict, cubes: range) -> bool:
+    """Whether the count has no model in any of these cubes (each solved on its own)."""
+    clauses, pool = encode(problem["parent"], problem["via"], set(problem["accept"]),
+                           problem["events"], problem["n"])
+    every = CubeTree(pool, problem["n"], problem["events"], problem["cube_events"]).cubes()
+    with Solver(name="cadical195", bootstrap_with=clauses) as solver:
+        return not any(solver.solve(assumptions=every[i]) for i in cubes)
+
+
 @pytest.mark.parametrize("size,props,seed", [(4, 6, 1), (5, 6, 2), (6, 7, 0)])
 def test_cubes_and_their_helper_keep_every_answer(size, props, seed):
     """At every count: the forward pass answers as one search (with 1 and with 4 cube
     events), with a model that fits; the backward pass refutes every cube exactly where
-    the count has no RM, and otherwise stops at a cube with a model."""
+    the count has no RM, and otherwise stops at a cube with a model. What each pass
+    reports refuted is: every cube it names has no model."""
     truth = random_rm(size, props, seed)
     traces = rm_walk_traces(truth, 300, seed=seed)
     problem = problem_of(truth, traces)
@@ -61,18 +72,40 @@ def test_cubes_and_their_helper_keep_every_answer(size, props, seed):
         plain = sat.decide({**problem, "n": n})
         for events in (1, 4):
             cubed = {**problem, "n": n, "cube_events": events}
-            got, reports = sat.decide(cubed), []
+            ahead, behind = [], []
+            got = sat.decide(cubed, progress=ahead.append)
             assert got["sat"] == plain["sat"], f"{n} states, {events} cube events"
+            below = [r["refuted_below"] for r in ahead]
+            assert below[0] == 0 and below == sorted(below)
             if got["sat"]:
                 rm = event_rm(got["transitions"], n, truth.propositions)
                 assert misfits(rm, traces) == ([], [])
-            helper = sat.help_refute({**cubed, "helper": True}, reports.append)
+            helper = sat.help_refute({**cubed, "helper": True}, behind.append)
             assert (helper["sat_at"] is None) == (not plain["sat"])
-            assert helper["refuted_from"] == (0 if not plain["sat"] else helper["sat_at"] + 1)
-            froms = [r["refuted_from"] for r in reports if "refuted_from" in r]
+            froms = [r["refuted_from"] for r in behind if "refuted_from" in r]
             assert froms == sorted(froms, reverse=True)
+            if not plain["sat"]:
+                assert helper["refuted_from"] == 0 and below[-1] > 0
+                continue
+            assert helper["refuted_from"] > helper["sat_at"]
+            total = len(bfs_cubes(IDPool(), n, problem["events"], events))
+            assert _refuted(cubed, range(below[-1]))
+            assert _refuted(cubed, range(helper["refuted_from"], total))
+            assert not _refuted(cubed, range(helper["sat_at"], helper["sat_at"] + 1))
         answers.append(plain["sat"])
     assert answers[-1] and not answers[0]  # both outcomes were checked
+
+
+@pytest.mark.parametrize("n,k,events", [(3, 3, 3), (6, 4, 4), (9, 9, 9), (12, 10, 10)])
+def test_the_cube_tree_numbers_its_rows_in_order(n, k, events):
+    """The tree's counts and numbers agree with its list of rows: a model's cube number
+    is the index of the row it lies in."""
+    pool = IDPool()
+    tree = CubeTree(pool, n, k, events)
+    rows = tree.cubes()
+    assert tree.total == len(rows) == len(set(map(frozenset, rows)))
+    for i, cube in enumerate(rows):
+        assert tree.number(set(cube)) == i
 
 
 def test_the_passes_meet_where_every_cube_between_them_is_refuted():

@@ -9,7 +9,7 @@ from collections.abc import Callable
 from pysat.card import CardEnc, EncType, ITotalizer
 from pysat.formula import IDPool
 
-from deeprm.induction.cubes import forward
+from deeprm.induction.cubes import CubeTree, forward
 
 NODE_STATES = ("at-least-one", "exactly-one")  # how many x(v, u) a tree node may hold
 # the suffix pairs encode takes, at most, per tree node: their clauses (pairs x (n-1)) then
@@ -171,7 +171,7 @@ def first_use_order(pool, x, order: list[int], n: int) -> list[list[int]]:
 
 
 def solve_by_degree(solver, pool, n: int, k: int, rungs: list[tuple[int, int]],
-                    cubes: list[list[int]] | None = None,
+                    cubes: CubeTree | None = None,
                     progress: Callable[[dict], None] | None = None
                     ) -> tuple[bool, int | None]:
     """Solve the CNF in ``solver`` (python-sat), first under "every state moves on at most
@@ -186,7 +186,7 @@ def solve_by_degree(solver, pool, n: int, k: int, rungs: list[tuple[int, int]],
     that it had not found in 150 s within seconds under a bound of 3 (README, Learning
     reward machines). Deterministic: the rungs are conflict budgets.
 
-    ``cubes`` (``induction.cubes.bfs_cubes``): the search without a bound goes through
+    ``cubes`` (``induction.cubes.CubeTree``): the search without a bound goes through
     them in order (``induction.cubes.forward``, reporting to ``progress``), so that a
     helper can refute them from the other end."""
     if rungs:
@@ -208,7 +208,7 @@ def solve_by_degree(solver, pool, n: int, k: int, rungs: list[tuple[int, int]],
                 return True, bound
             if answer is False and not solver.get_core():
                 return False, None  # unsatisfiable whatever the bound
-    if cubes:
+    if cubes is not None:
         return forward(solver, cubes, progress), None
     return bool(solver.solve()), None
 

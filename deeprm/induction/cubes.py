@@ -5,92 +5,162 @@ forwards (cube and conquer, two-ended).
 Under the breadth-first order of ``induction.cnf.bfs_order`` every state that u0 moves to
 has u0 as its parent, and u0's children are numbered in the order of their events. So on
 each event, in event order, u0 stays, enters uA, or moves to the next state it has not
-reached yet (uA on one event at most): the targets of u0 on its first ``events`` events
-take fewer than ``3 ** events`` values, and these cubes (assumptions on the ``d``
-variables) cover every model of the CNF.
+reached yet (uA on one event at most): u0's targets on its first ``events`` events (its
+row) take fewer than ``3 ** events`` values, and these cubes (assumptions on the ``d``
+variables) cover every model of the CNF exactly once. They are the leaves of a tree
+(:class:`CubeTree`) whose nodes are the rows' beginnings, numbered left to right, so a
+subtree is a range of cube numbers.
 
 * :func:`forward`: the count's own CaDiCaL (``induction.sat``), after its degree rungs,
-  solves the cubes in order in one incremental solver; its first model is the answer, and
-  after each cube refuted it reports ``refuted_below`` (every cube before that index is
-  refuted). It does so whether or not a helper runs, so the RM learnt is the same.
-* :func:`backward`: the helper, a second CaDiCaL on the same CNF (no rungs), solves the
-  cubes from the last one down and reports ``refuted_from`` (every cube from that index
-  on is refuted); a model it finds is never used (``sat_at``: it stops there).
+  walks the tree depth first: a beginning gets ``PRUNE_CONFLICTS`` conflicts, a whole row
+  as many as it needs, and where CaDiCaL refutes one, the beginning its core names
+  (its assumptions up to the last one in the core) is refuted with its whole subtree.
+  Its first model is the answer; after each subtree refuted it reports ``refuted_below``
+  (every cube before that number is refuted). It does so whether or not a helper runs, so
+  the RM learnt is the same.
+* :func:`backward`: the helper, a second CaDiCaL on the same CNF (no rungs), walks the
+  tree from the right and reports ``refuted_from`` (every cube from that number on is
+  refuted); a model it finds is never used (``sat_at``: its cube, and it stops there).
 * :func:`met`: the count has no RM once the two reports meet.
 
-Where a second core is free while a count's CaDiCaL works (``handover.settle``: none
-while the next count's head start runs), the helper runs beside it. On the ten-state seed
-table the refutations it joined came 1.2-1.6x faster (rand-10-s9's 9 states: 58.30 s
-against 94.91 s; README, Learning reward machines)."""
+Whole rows beat short beginnings even on one core: rand-10-s1's 9 states (no RM) took
+289,179 conflicts in rows of its 9 events against 420,789 in one search (README, Learning
+reward machines). Where a second core is free while a count's CaDiCaL works
+(``handover.settle``: none while the next count's head start runs), the helper runs
+beside it."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from functools import lru_cache
 
-CUBE_EVENTS = 4  # u0's first events whose targets split a count's search (48 cubes)
+CUBE_EVENTS = 12  # u0's first events whose targets split a count's search (its whole row
+# in every case of benchmarks/induction.py: 6-10 events)
+PRUNE_CONFLICTS = 10  # what a row's beginning gets before it is split
+
+
+class CubeTree:
+    """u0's rows (targets on its first ``events`` events) as a tree of their beginnings,
+    for ``n`` states and ``k`` events; ``pool``: the CNF's variable pool (``d`` variables).
+    A beginning is ``(a, new, entered)``: ``a`` events decided, ``new`` the next state not
+    reached yet, ``entered`` whether u0 enters uA on one of them."""
+
+    def __init__(self, pool, n: int, k: int, events: int = CUBE_EVENTS) -> None:
+        self.pool, self.final, self.depth = pool, n - 1, min(events, k)
+        self.count = lru_cache(maxsize=None)(self._count)
+        self.total = self.count(0, 1, False)
+
+    def lit(self, a: int, w: int) -> int:
+        """``d(u0, a, w)``: event ``a`` takes u0 to ``w``."""
+        return self.pool.id(("d", 0, a, w))
+
+    def options(self, a: int, new: int, entered: bool) -> list[tuple[int, int, bool]]:
+        """u0's targets on event ``a`` in order (stay, uA, the next new state), each with
+        the beginning after it: ``(w, new, entered)``."""
+        out = [(0, new, entered)]
+        if not entered:
+            out.append((self.final, new, True))
+        if new < self.final:
+            out.append((new, new + 1, entered))
+        return out
+
+    def _count(self, a: int, new: int, entered: bool) -> int:
+        """How many rows begin so."""
+        if a == self.depth:
+            return 1
+        return sum(self.count(a + 1, nw, en) for _, nw, en in self.options(a, new, entered))
+
+    def cubes(self) -> list[list[int]]:
+        """Every row as a cube, in order (cube number = list index)."""
+        out: list[list[int]] = []
+
+        def extend(a: int, new: int, entered: bool, cube: list[int]) -> None:
+            if a == self.depth:
+                out.append(cube)
+                return
+            for w, nw, en in self.options(a, new, entered):
+                extend(a + 1, nw, en, cube + [self.lit(a, w)])
+
+        extend(0, 1, False, [])
+        return out
+
+    def number(self, true: set[int]) -> int:
+        """The number of the cube that a model (``true``: its true variables) lies in."""
+        lo, new, entered = 0, 1, False
+        for a in range(self.depth):
+            for w, nw, en in self.options(a, new, entered):
+                if self.lit(a, w) in true:
+                    new, entered = nw, en
+                    break
+                lo += self.count(a + 1, nw, en)
+        return lo
 
 
 def bfs_cubes(pool, n: int, k: int, events: int = CUBE_EVENTS) -> list[list[int]]:
     """The cubes over u0's targets on its first ``events`` events (module docstring), in
     order: on each event stay first, then uA (on one event at most: one edge per pair of
     states), then the next new state."""
-    final = n - 1
-    cubes: list[list[int]] = []
-
-    def d(a: int, w: int) -> int:
-        return pool.id(("d", 0, a, w))
-
-    def extend(a: int, new: int, entered: bool, cube: list[int]) -> None:
-        if a == min(events, k):
-            cubes.append(cube)
-            return
-        extend(a + 1, new, entered, cube + [d(a, 0)])
-        if not entered:
-            extend(a + 1, new, True, cube + [d(a, final)])
-        if new < final:
-            extend(a + 1, new + 1, entered, cube + [d(a, new)])
-
-    extend(0, 1, False, [])
-    return cubes
+    return CubeTree(pool, n, k, events).cubes()
 
 
-def forward(solver, cubes: list[list[int]],
-            progress: Callable[[dict], None] | None = None) -> bool:
-    """Solve ``cubes`` in order in ``solver`` (python-sat); True at the first model (left in
-    the solver), False once every cube is refuted. ``progress({"refuted_below": i})``
-    as it starts (``i = 0``) and after each refuted cube."""
-    if progress is not None:
-        progress({"refuted_below": 0})
-    for i, cube in enumerate(cubes):
-        if solver.solve(assumptions=cube):
+def _walk(solver, tree: CubeTree, reverse: bool,
+          refuted: Callable[[int, int], None]) -> bool:
+    """Depth first through ``tree`` (from the right with ``reverse``); ``refuted(lo, hi)``
+    after each subtree refuted (its cubes ``lo .. hi - 1``). True at a model (left in the
+    solver), False once every cube is refuted."""
+
+    def visit(a: int, new: int, entered: bool, cube: list[int], lo: int) -> bool | int:
+        # True: a model; j: the beginning of the first j assumptions is refuted
+        if a == tree.depth:
+            answer = solver.solve(assumptions=cube)
+        else:
+            solver.conf_budget(PRUNE_CONFLICTS)
+            answer = solver.solve_limited(assumptions=cube)
+        if answer:
             return True
-        if solver.get_core() == []:  # unsatisfiable whatever the cube
-            i = len(cubes) - 1
-        if progress is not None:
-            progress({"refuted_below": i + 1})
-        if i == len(cubes) - 1:
-            break
+        if answer is False:
+            core = set(solver.get_core() or ())
+            return max((i + 1 for i, lit in enumerate(cube) if lit in core), default=0)
+        children, start = [], lo
+        for w, nw, en in tree.options(a, new, entered):
+            children.append((tree.lit(a, w), nw, en, start))
+            start += tree.count(a + 1, nw, en)
+        for lit, nw, en, child_lo in (reversed(children) if reverse else children):
+            got = visit(a + 1, nw, en, cube + [lit], child_lo)
+            if got is True:
+                return True
+            if got <= a:  # a beginning above this one is refuted
+                return got
+            refuted(child_lo, child_lo + tree.count(a + 1, nw, en))
+        return a
+
+    if visit(0, 1, False, [], 0) is True:
+        return True
+    refuted(0, tree.total)
     return False
 
 
-def backward(solver, cubes: list[list[int]],
-             progress: Callable[[dict], None] | None = None) -> int | None:
-    """Solve ``cubes`` from the last one down in ``solver``; returns the index of the
-    first cube (from the end) with a model, or None once every cube is refuted.
-    ``progress({"refuted_from": j})`` after each refuted cube, ``{"sat_at": i}`` at a
-    model."""
-    for i in range(len(cubes) - 1, -1, -1):
-        if solver.solve(assumptions=cubes[i]):
-            if progress is not None:
-                progress({"sat_at": i})
-            return i
-        if solver.get_core() == []:
-            i = 0
-        if progress is not None:
-            progress({"refuted_from": i})
-        if i == 0:
-            break
-    return None
+def forward(solver, tree: CubeTree, progress: Callable[[dict], None] | None = None) -> bool:
+    """Walk ``tree`` left to right in ``solver`` (python-sat; module docstring); True at the
+    first model (left in the solver), False once every cube is refuted.
+    ``progress({"refuted_below": i})`` as it starts (``i = 0``) and after each subtree
+    refuted."""
+    report = progress or (lambda what: None)
+    report({"refuted_below": 0})
+    return _walk(solver, tree, False, lambda lo, hi: report({"refuted_below": hi}))
+
+
+def backward(solver, tree: CubeTree, progress: Callable[[dict], None] | None = None
+             ) -> int | None:
+    """Walk ``tree`` from the right in ``solver``; returns the number of the cube of the
+    first model found, or None once every cube is refuted. ``progress({"refuted_from":
+    j})`` after each subtree refuted, ``{"sat_at": i}`` at a model."""
+    report = progress or (lambda what: None)
+    if not _walk(solver, tree, True, lambda lo, hi: report({"refuted_from": lo})):
+        return None
+    at = tree.number({lit for lit in solver.get_model() if lit > 0})
+    report({"sat_at": at})
+    return at
 
 
 def met(forward_report: dict | None, backward_report: dict | None) -> bool:

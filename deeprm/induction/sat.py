@@ -89,7 +89,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from deeprm.induction.cnf import encode, fewest_edges, solve_by_degree
-from deeprm.induction.cubes import backward, bfs_cubes
+from deeprm.induction.cubes import CubeTree, backward
 from deeprm.induction.tree import PrefixTree
 
 POLL = 0.02  # seconds between checks of the subprocess, the deadline and ``stop``
@@ -184,11 +184,11 @@ def _encode(data: dict):
                   data.get("suffix_pairs", True))
 
 
-def _cubes(data: dict, pool) -> list[list[int]] | None:
+def _cubes(data: dict, pool) -> CubeTree | None:
     events = data.get("cube_events", 0)
     if not events or data.get("symmetry", "bfs") != "bfs":
         return None
-    return bfs_cubes(pool, data["n"], data["events"], events)
+    return CubeTree(pool, data["n"], data["events"], events)
 
 
 def help_refute(data: dict, progress: Callable[[dict], None] | None = None) -> dict:
@@ -198,8 +198,8 @@ def help_refute(data: dict, progress: Callable[[dict], None] | None = None) -> d
     from pysat.solvers import Solver
 
     clauses, pool = _encode(data)
-    cubes = _cubes(data, pool) or [[]]
-    t0, last = time.perf_counter(), {"refuted_from": len(cubes)}
+    cubes = _cubes(data, pool) or CubeTree(pool, data["n"], data["events"], 0)
+    t0, last = time.perf_counter(), {"refuted_from": cubes.total}
 
     def report(what: dict) -> None:
         last.update(what)
