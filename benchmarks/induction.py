@@ -5,7 +5,7 @@
                                    [--prover CONFIG | none] [--repeat K]
                                    [--seeds N] [--symmetry bfs | first-use]
                                    [--full-solver cadical | clingo] [--no-head-start]
-                                   [--no-suffix-pairs]
+                                   [--no-suffix-pairs] [--no-shared-subtrees]
 
 Cases (``--cases`` takes names or shell patterns, e.g. ``'rand-*'``):
 
@@ -134,7 +134,7 @@ def inducer_for(traces: TraceSet, propositions: tuple[str, ...], budget: float,
     """A fresh inducer with ``traces`` added (not timed: Algorithm 1 adds traces as they
     come, and the peer's examples are likewise prepared before its clock starts).
     ``options``: more of :class:`Inducer`'s keywords (prover, symmetry, full_solver,
-    head_start, suffix_pairs)."""
+    head_start, suffix_pairs, shared_subtrees)."""
     inducer = Inducer(propositions, max_states=MAX_STATES, timeout=budget,
                       optimise=optimise, **options)
     inducer.add(traces)
@@ -355,6 +355,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--suffix-pairs", action=argparse.BooleanOptionalAction, default=True,
                     help="CaDiCaL's CNF with its suffix-pair clauses (the default); "
                     "--no-suffix-pairs: without them (Inducer(suffix_pairs=False))")
+    ap.add_argument("--shared-subtrees", action=argparse.BooleanOptionalAction, default=True,
+                    help="tree nodes with equal subtrees share CaDiCaL's variables (the "
+                    "default; cnf.subtree_classes); --no-shared-subtrees: a node's own")
     ap.add_argument("--degree-rungs", action=argparse.BooleanOptionalAction, default=True,
                     help="CaDiCaL first under out-degree bounds (the default; "
                     "cnf.solve_by_degree); --no-degree-rungs: without them")
@@ -393,7 +396,8 @@ def main(argv: list[str] | None = None) -> None:
         ours = run_ours(case, traces, args.timeout, args.optimise, args.repeat, prover=prover,
                         symmetry=args.symmetry, full_solver=args.full_solver,
                         head_start=args.head_start, suffix_pairs=args.suffix_pairs,
-                        cube_events=args.cube_events, cube_helper=args.cube_helper,
+                        shared_subtrees=args.shared_subtrees, cube_events=args.cube_events,
+                        cube_helper=args.cube_helper,
                         **({} if args.degree_rungs else {"degree_rungs": ()}))
         peer, speedup = "unavailable", "-"
         if python is not None:

@@ -60,7 +60,8 @@ def test_a_limit_keeps_a_subset_within_it_and_the_cnf_its_answers(monkeypatch):
     ``PAIRS_PER_NODE`` a node at most and still answers as the truth says."""
     size = 5
     _, _, inducer = tree_of(size, 6, 2, 300)
-    problem = sat.event_problem(inducer.tree, inducer.propositions)
+    problem = {**sat.event_problem(inducer.tree, inducer.propositions),
+               "shared_subtrees": False}  # each node's own pairs, to count the clauses
     parent, via, accept = problem["parent"], problem["via"], set(problem["accept"])
     full, nodes = pairs_of(parent, via, accept), len(parent)
     per_node = len(full) / 3 / nodes  # the CNF's own cap, set to bind here
@@ -93,7 +94,8 @@ def test_the_true_rms_run_never_puts_a_pair_in_one_state():
 def test_the_pairs_leave_the_answers_as_they_were(symmetry):
     size = 5
     _, traces, inducer = tree_of(size, 6, 2, 300)
-    problem = {**sat.event_problem(inducer.tree, inducer.propositions), "symmetry": symmetry}
+    problem = {**sat.event_problem(inducer.tree, inducer.propositions), "symmetry": symmetry,
+               "shared_subtrees": False}  # each node's own pairs, to count the clauses
     pairs = pairs_of(problem["parent"], problem["via"], set(problem["accept"]))
     for n in range(size - 2, size + 1):
         with_pairs = sat.decide({**problem, "n": n, "suffix_pairs": True})

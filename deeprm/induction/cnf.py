@@ -23,11 +23,14 @@ DEGREE_RUNGS = ((2, 10_000), (3, 50_000), (4, 50_000))
 
 def encode(parent: list[int], via: list[int], accept: set[int], k: int, n: int,
            symmetry: str = "bfs", node_states: str = "at-least-one",
-           suffix_pairs: bool = True):
+           suffix_pairs: bool = True, shared: bool = True):
     """The CNF (a list of clauses) and its variable pool for ``n`` states; ``node_states``:
     at least one ``x(v, u)`` per node (the default) or exactly one (module docstring);
     ``suffix_pairs`` (the default): no state holds both nodes of a :func:`pairs_of` pair,
-    up to ``PAIRS_PER_NODE`` pairs a tree node."""
+    up to ``PAIRS_PER_NODE`` pairs a tree node; ``shared`` (the default): the nodes of
+    one :func:`subtree_classes` class share their ``x`` (at least one state a node and
+    the breadth-first order or none only: ``x(v, u)`` then says that some node of ``v``'s
+    class is in ``u``)."""
     if node_states not in NODE_STATES:
         raise ValueError(f"node_states must be one of {', '.join(NODE_STATES)}, "
                          f"got {node_states!r}")
@@ -45,14 +48,17 @@ def encode(parent: list[int], via: list[int], accept: set[int], k: int, n: int,
                                       encoding=EncType.seqcounter).clauses)
 
     nodes = len(parent)
-    for v in range(nodes):
-        if v in accept:
-            clauses.append([x(v, final)])
+    merge = shared and node_states == "at-least-one" and symmetry != "first-use"
+    cls = subtree_classes(parent, via, accept) if merge else list(range(nodes))
+    accepting = {cls[v] for v in accept}
+    for s in range(max(cls) + 1):
+        if s in accepting:
+            clauses.append([x(s, final)])
         elif node_states == "exactly-one":
-            exactly_one([x(v, u) for u in nonfinal])
+            exactly_one([x(s, u) for u in nonfinal])
         else:
-            clauses.append([x(v, u) for u in nonfinal])
-    clauses.append([x(0, 0)])
+            clauses.append([x(s, u) for u in nonfinal])
+    clauses.append([x(cls[0], 0)])
     for u in nonfinal:
         for a in range(k):
             exactly_one([d(u, a, w) for w in range(n)])
@@ -61,16 +67,16 @@ def encode(parent: list[int], via: list[int], accept: set[int], k: int, n: int,
                 lits = [d(u, a, w) for a in range(k)]
                 clauses.extend(CardEnc.atmost(lits=lits, bound=1, vpool=pool,
                                               encoding=EncType.pairwise).clauses)
-    for c in range(1, nodes):
-        p, a = parent[c], via[c]
+    for p, a, c in sorted({(cls[parent[c]], via[c], cls[c]) for c in range(1, nodes)}):
         for u in nonfinal:
             for w in range(n):
-                if (w == final) != (c in accept):
+                if (w == final) != (c in accepting):
                     clauses.append([-x(p, u), -d(u, a, w)])  # c's kind forbids w
                 else:
                     clauses.append([-x(p, u), -d(u, a, w), x(c, w)])
     if suffix_pairs:
         pairs = pairs_of(parent, via, accept, limit=PAIRS_PER_NODE * nodes)
+        pairs = {(min(cls[v], cls[w]), max(cls[v], cls[w])) for v, w in pairs}
         clauses += [[-x(v, u), -x(w, u)] for v, w in sorted(pairs) for u in nonfinal]
     if symmetry == "bfs":
         clauses += bfs_order(pool, d, k, n)
@@ -79,6 +85,28 @@ def encode(parent: list[int], via: list[int], accept: set[int], k: int, n: int,
     elif symmetry != "none":
         raise ValueError(f"symmetry must be bfs, first-use or none, got {symmetry!r}")
     return clauses, pool
+
+
+def subtree_classes(parent: list[int], via: list[int], accept: set[int]) -> list[int]:
+    """Each tree node's class, numbered in the order of the classes' first nodes (the
+    root's is 0): two nodes are in one class where the same events lead from them to
+    nodes of the same kinds, all the way down (equal subtrees, kinds included). The
+    examples constrain a node's state only through its subtree, so the nodes of a class
+    can share their variables: ``x(v, u)`` then says that some node of ``v``'s class is
+    in ``u``, and each of those states must fit the subtree. Children are numbered after
+    their parents (``PrefixTree``'s order)."""
+    nodes = len(parent)
+    below: list[list[tuple[int, int]]] = [[] for _ in range(nodes)]
+    key_of, table = [0] * nodes, {}
+    for v in range(nodes - 1, -1, -1):
+        key_of[v] = table.setdefault((v in accept, tuple(sorted(below[v]))), len(table))
+        if v:
+            if parent[v] >= v:
+                raise ValueError(f"tree node {v}'s parent {parent[v]} is not numbered "
+                                 f"before it")
+            below[parent[v]].append((via[v], key_of[v]))
+    number: dict[int, int] = {}
+    return [number.setdefault(key, len(number)) for key in key_of]
 
 
 def pairs_of(parent: list[int], via: list[int], accept: set[int],

@@ -20,9 +20,11 @@ where CaDiCaL found the count's model, CaDiCaL itself minimises the edges, on al
 ``opt_conflicts`` conflicts: a model not proven to have the fewest edges is still returned.
 
 The CNF has its suffix-pair clauses (``induction.sat``; ``suffix_pairs=False``: without
-them, README, Learning reward machines), and CaDiCaL searches it first under bounds on the
-events each state moves on (``degree_rungs``: ``induction.cnf.solve_by_degree``; ``()``:
-without); the answer is the CNF's own either way, so the state count stays minimal.
+them, README, Learning reward machines) and one set of variables for the tree nodes with
+equal subtrees (``shared_subtrees``: ``induction.cnf.subtree_classes``); CaDiCaL searches
+it first under bounds on the events each state moves on (``degree_rungs``:
+``induction.cnf.solve_by_degree``; ``()``: without); the answer is the CNF's own either
+way, so the state count stays minimal.
 
 Where the count before was handed over, CaDiCaL starts on the next count ahead of its
 hand-over (``head_start``: ``handover``); the RM learnt is the same. CaDiCaL's search
@@ -99,6 +101,7 @@ class Inducer:
         full_solver: str = "cadical",
         head_start: bool | None = None,
         suffix_pairs: bool = True,
+        shared_subtrees: bool = True,
         degree_rungs: tuple[tuple[int, int], ...] = DEGREE_RUNGS,
         cube_events: int = CUBE_EVENTS,
         cube_helper: bool | None = None,
@@ -146,6 +149,8 @@ class Inducer:
         self.symmetry = symmetry
         self.full_solver = full_solver  # who settles a hard state count (single events)
         self.suffix_pairs = suffix_pairs  # the CNF's suffix-pair clauses (induction.sat)
+        # tree nodes with equal subtrees share the CNF's variables (cnf.subtree_classes)
+        self.shared_subtrees = shared_subtrees
         # CaDiCaL's search under out-degree bounds first (cnf.solve_by_degree)
         self.degree_rungs = tuple(tuple(r) for r in degree_rungs)
         # CaDiCaL ahead of a hand-over (_head_start); by default where 2+ CPUs are ours

@@ -50,7 +50,10 @@ a node's other ``x`` can only add constraints, and any model's ``d`` is an RM th
 examples. Without the at-most-one (a sequential counter per node) the CNF has about half
 the variables, and CaDiCaL's two hard refutations measured came 1.8x and 2.3x faster
 (README, Learning reward machines); ``"node_states": "exactly-one"`` in the problem gives
-the former CNF.
+the former CNF. With at least one state a node, the tree nodes with equal subtrees (the
+same events to the same kinds all the way down: ``induction.cnf.subtree_classes``) share
+their ``x``, which then says that some node of the class is in ``u`` (``"shared_subtrees":
+false`` gives each node its own): the examples constrain a node only through its subtree.
 
 The CNF numbers the events by how many tree edges carry them, most first
 (:func:`event_problem`), so the breadth-first order's siblings, and CaDiCaL's variables,
@@ -63,9 +66,10 @@ The problem (:func:`event_problem`) is ``{"parent": [...], "via": [...], "accept
 "events": k, "order": [...]}`` (``parent[c]``, ``via[c]``: node ``c``'s parent and the
 number of its event; node 0 is the root; ``order[i]``: the proposition index of event
 number ``i``) plus ``"n"`` and, optional, ``"symmetry"``, ``"solver"``, ``"node_states"``,
-``"suffix_pairs"`` (default true), ``"degree_rungs"`` (``[[K, conflicts], ...]``, default
-none: :func:`~deeprm.induction.cnf.solve_by_degree`), ``"cube_events"`` (default 0: one
-search; ``induction.cubes``), ``"helper"`` (the cubes' backward pass instead:
+``"suffix_pairs"`` (default true), ``"shared_subtrees"`` (default true: above),
+``"degree_rungs"`` (``[[K, conflicts], ...]``, default none:
+:func:`~deeprm.induction.cnf.solve_by_degree`), ``"cube_events"`` (default 0: one search;
+``induction.cubes``), ``"helper"`` (the cubes' backward pass instead:
 :func:`help_refute`) and ``"optimise_conflicts"``;
 :func:`decide` answers ``{"sat", "seconds", "conflicts", "vars", "clauses", "transitions",
 "edges", "bound", "optimal", "optimise_conflicts", "optimise_seconds"}``, ``transitions`` a
@@ -181,7 +185,7 @@ def decide(data: dict, better: Callable[[dict], None] | None = None,
 def _encode(data: dict):
     return encode(data["parent"], data["via"], set(data["accept"]), data["events"], data["n"],
                   data.get("symmetry", "bfs"), data.get("node_states", "at-least-one"),
-                  data.get("suffix_pairs", True))
+                  data.get("suffix_pairs", True), data.get("shared_subtrees", True))
 
 
 def _cubes(data: dict, pool) -> CubeTree | None:
