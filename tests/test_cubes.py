@@ -16,7 +16,7 @@ import deeprm.induction.handover as handover_module
 from deeprm.induction import sat
 from deeprm.induction.cnf import encode
 from deeprm.induction.collect import random_rm, rm_walk_traces
-from deeprm.induction.cubes import CubeTree, bfs_cubes, met
+from deeprm.induction.cubes import CubeTree, backward, bfs_cubes, forward, met
 from deeprm.induction.decode import event_rm
 from deeprm.induction.inducer import Inducer, learn_rm
 from deeprm.induction.traces import misfits
@@ -106,6 +106,62 @@ def test_the_cube_tree_numbers_its_rows_in_order(n, k, events):
     assert tree.total == len(rows) == len(set(map(frozenset, rows)))
     for i, cube in enumerate(rows):
         assert tree.number(set(cube)) == i
+
+
+class RowSolver:
+    """A stand-in for CaDiCaL over u0's rows: its models are the rows of ``models``; it
+    decides whole rows only (a beginning runs out of conflicts), and a failed solve's core
+    is the first of ``nogoods`` within the assumptions (else all of them), as a solver's
+    core names only the assumptions it needs."""
+
+    def __init__(self, models: list[list[int]], nogoods: list[set[int]], depth: int) -> None:
+        self.models, self.nogoods, self.depth = [set(m) for m in models], nogoods, depth
+        self.model: set[int] | None = None
+
+    def conf_budget(self, conflicts: int) -> None:
+        pass
+
+    def solve(self, assumptions: list[int]) -> bool:
+        self.model = next((m for m in self.models if m >= set(assumptions)), None)
+        self.core = next((g for g in self.nogoods if g <= set(assumptions)), assumptions)
+        return self.model is not None
+
+    def solve_limited(self, assumptions: list[int]) -> bool | None:
+        return None if len(assumptions) < self.depth else self.solve(assumptions)
+
+    def get_core(self) -> list[int]:
+        return list(self.core)
+
+    def get_model(self) -> list[int]:
+        return sorted(self.model or ())
+
+
+@pytest.mark.parametrize("every", [1, 5, 0])
+def test_the_walks_find_the_first_and_last_models_and_refute_only_what_has_none(every):
+    """Over a stand-in solver whose cores skip a middle event (u0 cannot stay on its
+    events 0 and 2): the forward walk's model is the first row with one, the backward
+    walk's the last, and what each reports refuted holds no model; with no model at all,
+    both refute every row."""
+    tree = CubeTree(IDPool(), 6, 4, 4)
+    rows = tree.cubes()
+    nogood = {tree.lit(0, 0), tree.lit(2, 0)}
+    models = [i for i, row in enumerate(rows)
+              if every and i % every == every - 1 and not nogood <= set(row)]
+    ahead, behind = [], []
+    solver = RowSolver([rows[i] for i in models], [nogood], tree.depth)
+    found = forward(solver, tree, ahead.append)
+    first = tree.number(solver.model) if found else None
+    last = backward(RowSolver([rows[i] for i in models], [nogood], tree.depth), tree,
+                    behind.append)
+    below = [r["refuted_below"] for r in ahead]
+    froms = [r["refuted_from"] for r in behind if "refuted_from" in r]
+    assert below == sorted(below) and froms == sorted(froms, reverse=True)
+    if not models:
+        assert not found and last is None and below[-1] == tree.total and froms[-1] == 0
+        assert met(ahead[-1], behind[-1])
+        return
+    assert first == models[0] and last == models[-1] and behind[-1] == {"sat_at": last}
+    assert below[-1] <= first and (froms or [tree.total])[-1] > last
 
 
 def test_the_passes_meet_where_every_cube_between_them_is_refuted():
