@@ -16,7 +16,7 @@ import deeprm.induction.handover as handover_module
 from deeprm.induction import sat
 from deeprm.induction.cnf import encode
 from deeprm.induction.collect import random_rm, rm_walk_traces
-from deeprm.induction.cubes import CubeTree, backward, bfs_cubes, forward, met
+from deeprm.induction.cubes import CubeTree, backward, forward, met
 from deeprm.induction.decode import event_rm
 from deeprm.induction.inducer import Inducer, learn_rm
 from deeprm.induction.traces import misfits
@@ -37,7 +37,7 @@ def test_the_cubes_are_exactly_the_rows_of_u0_in_breadth_first_order(n, k, event
     one-node tree: no example constrains the RM) is exactly one cube, and every cube
     is one of them."""
     clauses, pool = encode([-1], [-1], set(), k, n)
-    cubes = bfs_cubes(pool, n, k, events)
+    cubes = CubeTree(pool, n, k, events).cubes()
     row = [pool.id(("d", 0, a, w)) for a in range(min(events, k)) for w in range(n)]
     rows = set()
     with Solver(name="cadical195", bootstrap_with=clauses) as solver:
@@ -88,7 +88,7 @@ def test_cubes_and_their_helper_keep_every_answer(size, props, seed):
                 assert helper["refuted_from"] == 0 and below[-1] > 0
                 continue
             assert helper["refuted_from"] > helper["sat_at"]
-            total = len(bfs_cubes(IDPool(), n, problem["events"], events))
+            total = CubeTree(IDPool(), n, problem["events"], events).total
             assert _refuted(cubed, range(below[-1]))
             assert _refuted(cubed, range(helper["refuted_from"], total))
             assert not _refuted(cubed, range(helper["sat_at"], helper["sat_at"] + 1))

@@ -96,13 +96,6 @@ class CubeTree:
         return lo
 
 
-def bfs_cubes(pool, n: int, k: int, events: int = CUBE_EVENTS) -> list[list[int]]:
-    """The cubes over u0's targets on its first ``events`` events (module docstring), in
-    order: on each event stay first, then uA (on one event at most: one edge per pair of
-    states), then the next new state."""
-    return CubeTree(pool, n, k, events).cubes()
-
-
 def _walk(solver, tree: CubeTree, reverse: bool,
           refuted: Callable[[int, int], None]) -> bool:
     """Depth first through ``tree`` (from the right with ``reverse``); ``refuted(lo, hi)``
