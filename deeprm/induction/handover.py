@@ -4,7 +4,8 @@ subset rounds could not (``inducer.Inducer``), and CaDiCaL's head start on it.
 Where every label is one event, the solver is CaDiCaL on the CNF of ``induction.sat``
 (``full_solver="cadical"``, the default), else clingo on ``rm.lp``.
 
-A count after a handed-over one is most likely handed over too, so its CaDiCaL starts
+A count after a handed-over one is most likely handed over too (within one
+``learn()`` call it is, at once: ``Inducer(hand_over_at_once=True)``), so its CaDiCaL starts
 ahead (``Inducer(head_start=...)``; by default where the process may use two or more
 CPUs): while the count before waits on its own CaDiCaL (the first core is free then), or
 else with the count's subset rounds, beside them. Its answer is used only if those rounds

@@ -27,7 +27,10 @@ it first under bounds on the events each state moves on (``degree_rungs``:
 way, so the state count stays minimal.
 
 Where the count before was handed over, CaDiCaL starts on the next count ahead of its
-hand-over (``head_start``: ``handover``); the RM learnt is the same. CaDiCaL's search
+hand-over (``head_start``: ``handover``); the RM learnt is the same. Such a count is
+handed over at once, without subset rounds of its own, where the count before was handed
+over in the same ``learn()`` call (``hand_over_at_once``, the default: most such counts
+are handed over anyway, and the head start's answer is then used as it comes). CaDiCaL's search
 without a bound goes through cubes of u0's transitions (``cube_events``; 0: one search),
 and where a core is free a second CaDiCaL refutes them from the other end
 (``cube_helper``: ``induction.cubes``); its models are never used, so the RM learnt is
@@ -105,6 +108,7 @@ class Inducer:
         degree_rungs: tuple[tuple[int, int], ...] = DEGREE_RUNGS,
         cube_events: int = CUBE_EVENTS,
         cube_helper: bool | None = None,
+        hand_over_at_once: bool = True,
     ) -> None:
         if not propositions or len(set(propositions)) != len(propositions):
             raise ValueError(f"propositions must be distinct and non-empty: {propositions}")
@@ -160,6 +164,8 @@ class Inducer:
         self.cube_events = cube_events
         self.cube_helper = (handover.usable_cpus() > 1 if cube_helper is None
                             else cube_helper) and cube_events > 0
+        # a count after one handed over in the same learn() call skips the subset rounds
+        self.hand_over_at_once = hand_over_at_once
         self.n_states = 2
         self.tree = PrefixTree()
         self._goal: set = set()
@@ -168,6 +174,7 @@ class Inducer:
         self._settled_at = 0  # the last state count a solver on all examples settled
         self._early: dict[int, Pending] = {}  # CaDiCaL started ahead, by state count
         self._helped = 0  # the last state count refuted with the helper's cubes
+        self._first = 2  # the state count the current learn() call started at
 
     # -- examples ------------------------------------------------------------------------
     def add(self, traces: TraceSet) -> int:
@@ -255,14 +262,19 @@ class Inducer:
 
         while True:
             rounds += 1
-            limit = self.opt_conflicts if optimising and self.optimise else slice_
-            sat, model, finished = sub.solve(deadline, optimising and self.optimise, limit,
-                                             refuted if prover else None)
+            if rounds == 1 and self._hand_over_now(n):
+                sat, model, finished, handing_over = None, None, False, True
+            else:
+                limit = self.opt_conflicts if optimising and self.optimise else slice_
+                sat, model, finished = sub.solve(deadline, optimising and self.optimise,
+                                                 limit, refuted if prover else None)
+                handing_over = (sat is None and not optimising and slice_ is not None
+                                and not sub.timed_out and not refuted())
             rm = None  # an RM the hand-over found
-            if sat is None and not optimising and slice_ is not None and not sub.timed_out \
-                    and not refuted():
-                # the subset solver used up its slice: a solver on all examples settles the
-                # count (unless the deadline or the prover comes first)
+            if handing_over:
+                # the subset solver used up its slice (or the count before was handed
+                # over: _hand_over_now): a solver on all examples settles the count
+                # (unless the deadline or the prover comes first)
                 if self.prover:
                     prover.append(Prover(self, n, sub.maxpos, self.prover))
                 fsat, rm, fewest = self._settle(n, sub.maxpos, all_marks, deadline, refuted,
@@ -299,6 +311,15 @@ class Inducer:
             sub.ground(wrong[:batch])
             batch *= 2
 
+    def _hand_over_now(self, n: int) -> bool:
+        """Whether count ``n`` goes to the solver on all examples without subset rounds:
+        the count before was handed over in this ``learn()`` call (``hand_over_at_once``).
+        Such a count is most likely handed over too, and CaDiCaL's head start on it
+        (``handover``) is then used at once; the rule does not depend on timing, so the
+        RM learnt is still the same with or without the head start."""
+        return (self.hand_over_at_once and self.subset and self._settled_at == n - 1
+                and n - 1 >= self._first)
+
     def learn(self, traces: TraceSet | None = None, budget: float | None = None
               ) -> InductionResult:
         """LearnRM: the minimal RM for every trace added so far (plus ``traces``);
@@ -309,6 +330,7 @@ class Inducer:
         until = None if budget is None else time.perf_counter() + budget
         if traces is not None:
             self.add(traces)
+        self._first = self.n_states
         calls: list[CallStats] = []
         try:
             while True:
