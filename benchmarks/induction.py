@@ -6,7 +6,7 @@
                                    [--seeds N] [--symmetry bfs | first-use]
                                    [--full-solver cadical | clingo] [--no-head-start]
                                    [--no-suffix-pairs] [--no-shared-subtrees]
-                                   [--no-hand-over-at-once]
+                                   [--no-hand-over-at-once] [--no-unread-stay]
 
 Cases (``--cases`` takes names or shell patterns, e.g. ``'rand-*'``):
 
@@ -135,7 +135,7 @@ def inducer_for(traces: TraceSet, propositions: tuple[str, ...], budget: float,
     """A fresh inducer with ``traces`` added (not timed: Algorithm 1 adds traces as they
     come, and the peer's examples are likewise prepared before its clock starts).
     ``options``: more of :class:`Inducer`'s keywords (prover, symmetry, full_solver,
-    head_start, suffix_pairs, shared_subtrees, hand_over_at_once)."""
+    head_start, suffix_pairs, shared_subtrees, unread_stay, hand_over_at_once)."""
     inducer = Inducer(propositions, max_states=MAX_STATES, timeout=budget,
                       optimise=optimise, **options)
     inducer.add(traces)
@@ -369,6 +369,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--cube-events", type=int, default=CUBE_EVENTS,
                     help=f"u0's events whose targets split CaDiCaL's search without a bound "
                     f"(Inducer(cube_events=...), default {CUBE_EVENTS}; 0: one search, no helper)")
+    ap.add_argument("--unread-stay", action=argparse.BooleanOptionalAction, default=True,
+                    help="CaDiCaL's CNF makes every transition no example reads a stay (the "
+                    "default; cnf.unread_stays); --no-unread-stay: leaves them free")
     ap.add_argument("--hand-over-at-once", action=argparse.BooleanOptionalAction, default=True,
                     help="a state count after a handed-over one goes to CaDiCaL on all "
                     "examples at once (the default; Inducer(hand_over_at_once=...)); "
@@ -401,7 +404,8 @@ def main(argv: list[str] | None = None) -> None:
         ours = run_ours(case, traces, args.timeout, args.optimise, args.repeat, prover=prover,
                         symmetry=args.symmetry, full_solver=args.full_solver,
                         head_start=args.head_start, suffix_pairs=args.suffix_pairs,
-                        shared_subtrees=args.shared_subtrees, cube_events=args.cube_events,
+                        shared_subtrees=args.shared_subtrees, unread_stay=args.unread_stay,
+                        cube_events=args.cube_events,
                         cube_helper=args.cube_helper, hand_over_at_once=args.hand_over_at_once,
                         **({} if args.degree_rungs else {"degree_rungs": ()}))
         peer, speedup = "unavailable", "-"

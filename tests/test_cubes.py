@@ -36,7 +36,7 @@ def test_the_cubes_are_exactly_the_rows_of_u0_in_breadth_first_order(n, k, event
     """Every assignment of u0's first targets that the CNF's symmetry breaking allows (a
     one-node tree: no example constrains the RM) is exactly one cube, and every cube
     is one of them."""
-    clauses, pool = encode([-1], [-1], set(), k, n)
+    clauses, pool = encode([-1], [-1], set(), k, n, unread_stay=False)  # all events free
     cubes = CubeTree(pool, n, k, events).cubes()
     row = [pool.id(("d", 0, a, w)) for a in range(min(events, k)) for w in range(n)]
     rows = set()

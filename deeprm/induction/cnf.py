@@ -23,14 +23,15 @@ DEGREE_RUNGS = ((2, 10_000), (3, 50_000), (4, 50_000))
 
 def encode(parent: list[int], via: list[int], accept: set[int], k: int, n: int,
            symmetry: str = "bfs", node_states: str = "at-least-one",
-           suffix_pairs: bool = True, shared: bool = True):
+           suffix_pairs: bool = True, shared: bool = True, unread_stay: bool = True):
     """The CNF (a list of clauses) and its variable pool for ``n`` states; ``node_states``:
     at least one ``x(v, u)`` per node (the default) or exactly one (module docstring);
     ``suffix_pairs`` (the default): no state holds both nodes of a :func:`pairs_of` pair,
     up to ``PAIRS_PER_NODE`` pairs a tree node; ``shared`` (the default): the nodes of
     one :func:`subtree_classes` class share their ``x`` (at least one state a node and
     the breadth-first order or none only: ``x(v, u)`` then says that some node of ``v``'s
-    class is in ``u``)."""
+    class is in ``u``); ``unread_stay`` (the default): an event that no tree node in
+    ``u`` reads leaves ``u`` where it is (:func:`unread_stays`)."""
     if node_states not in NODE_STATES:
         raise ValueError(f"node_states must be one of {', '.join(NODE_STATES)}, "
                          f"got {node_states!r}")
@@ -74,6 +75,8 @@ def encode(parent: list[int], via: list[int], accept: set[int], k: int, n: int,
                     clauses.append([-x(p, u), -d(u, a, w)])  # c's kind forbids w
                 else:
                     clauses.append([-x(p, u), -d(u, a, w), x(c, w)])
+    if unread_stay:
+        clauses += unread_stays(parent, via, cls, k, n, x, d)
     if suffix_pairs:
         pairs = pairs_of(parent, via, accept, limit=PAIRS_PER_NODE * nodes)
         pairs = {(min(cls[v], cls[w]), max(cls[v], cls[w])) for v, w in pairs}
@@ -85,6 +88,26 @@ def encode(parent: list[int], via: list[int], accept: set[int], k: int, n: int,
     elif symmetry != "none":
         raise ValueError(f"symmetry must be bfs, first-use or none, got {symmetry!r}")
     return clauses, pool
+
+
+def unread_stays(parent: list[int], via: list[int], cls: list[int], k: int, n: int,
+                 x: Callable[[int, int], int], d: Callable[[int, int, int], int]
+                 ) -> list[list[int]]:
+    """``d(u, a, u) | x(p1, u) | x(p2, u) | ...`` over the (classes of) tree nodes ``p``
+    that read ``a``: where no node in ``u`` reads ``a``, ``a`` leaves ``u`` where it is.
+
+    Such a transition is a don't-care: the examples never see it. Left free, it lets one
+    run of the tree over the states be written with several numberings, each in
+    breadth-first order for some choice of the don't-cares, and a refutation must then
+    refute each. The clauses keep every answer: in any RM that fits the examples, making
+    every unread transition a stay changes no node's run, and numbering the states in
+    breadth-first order afterwards keeps them stays (unused states stay on every event as
+    it is). Measured: 5-16% fewer conflicts on most refutations (README)."""
+    readers: dict[int, set[int]] = {}
+    for c in range(1, len(parent)):
+        readers.setdefault(via[c], set()).add(cls[parent[c]])
+    return [[d(u, a, u)] + [x(p, u) for p in sorted(readers.get(a, ()))]
+            for u in range(n - 1) for a in range(k)]
 
 
 def subtree_classes(parent: list[int], via: list[int], accept: set[int]) -> list[int]:

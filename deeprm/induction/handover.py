@@ -43,7 +43,7 @@ def question(inducer: Inducer, n: int) -> dict:
     """The CNF's question (``induction.sat``) for ``n`` states on every example."""
     return {**event_problem(inducer.tree, inducer.propositions), "n": n,
             "symmetry": inducer.symmetry, "suffix_pairs": inducer.suffix_pairs,
-            "shared_subtrees": inducer.shared_subtrees,
+            "shared_subtrees": inducer.shared_subtrees, "unread_stay": inducer.unread_stay,
             "degree_rungs": [list(r) for r in inducer.degree_rungs],
             "cube_events": inducer.cube_events,
             "optimise_conflicts": inducer.opt_conflicts if inducer.optimise else 0}

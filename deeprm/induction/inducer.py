@@ -21,7 +21,9 @@ where CaDiCaL found the count's model, CaDiCaL itself minimises the edges, on al
 
 The CNF has its suffix-pair clauses (``induction.sat``; ``suffix_pairs=False``: without
 them, README, Learning reward machines) and one set of variables for the tree nodes with
-equal subtrees (``shared_subtrees``: ``induction.cnf.subtree_classes``); CaDiCaL searches
+equal subtrees (``shared_subtrees``: ``induction.cnf.subtree_classes``), and it makes
+every transition that no example reads a stay (``unread_stay``:
+``induction.cnf.unread_stays``); CaDiCaL searches
 it first under bounds on the events each state moves on (``degree_rungs``:
 ``induction.cnf.solve_by_degree``; ``()``: without); the answer is the CNF's own either
 way, so the state count stays minimal.
@@ -105,6 +107,7 @@ class Inducer:
         head_start: bool | None = None,
         suffix_pairs: bool = True,
         shared_subtrees: bool = True,
+        unread_stay: bool = True,
         degree_rungs: tuple[tuple[int, int], ...] = DEGREE_RUNGS,
         cube_events: int = CUBE_EVENTS,
         cube_helper: bool | None = None,
@@ -155,6 +158,8 @@ class Inducer:
         self.suffix_pairs = suffix_pairs  # the CNF's suffix-pair clauses (induction.sat)
         # tree nodes with equal subtrees share the CNF's variables (cnf.subtree_classes)
         self.shared_subtrees = shared_subtrees
+        # an event no tree node in u reads leaves u where it is (cnf.unread_stays)
+        self.unread_stay = unread_stay
         # CaDiCaL's search under out-degree bounds first (cnf.solve_by_degree)
         self.degree_rungs = tuple(tuple(r) for r in degree_rungs)
         # CaDiCaL ahead of a hand-over (_head_start); by default where 2+ CPUs are ours

@@ -38,6 +38,9 @@ make two edges with different events exclusive), so
   traces; with these clauses CaDiCaL alone found a 10-state model (rand-10-s6) it had
   not found in 150 s, and LearnRM learnt one more RM of 12 in each of the 10- and
   12-state seed tables (README, Learning reward machines);
+* unless ``"unread_stay": false``, an event that no tree node in ``u`` reads leaves ``u``
+  where it is (``induction.cnf.unread_stays``): the examples never see such a
+  transition, and left free it lets one run of the tree be numbered in several ways;
 * symmetry breaking as rm.lp's: ``"bfs"`` (its default) numbers u1 .. u(n-2) in
   breadth-first order of the RM (a state's parent is its smallest predecessor; parents
   non-decreasing; siblings ordered by their edge's event; unused states last, without
@@ -67,6 +70,7 @@ The problem (:func:`event_problem`) is ``{"parent": [...], "via": [...], "accept
 number of its event; node 0 is the root; ``order[i]``: the proposition index of event
 number ``i``) plus ``"n"`` and, optional, ``"symmetry"``, ``"solver"``, ``"node_states"``,
 ``"suffix_pairs"`` (default true), ``"shared_subtrees"`` (default true: above),
+``"unread_stay"`` (default true: above),
 ``"degree_rungs"`` (``[[K, conflicts], ...]``, default none:
 :func:`~deeprm.induction.cnf.solve_by_degree`), ``"cube_events"`` (default 0: one search;
 ``induction.cubes``), ``"helper"`` (the cubes' backward pass instead:
@@ -185,7 +189,8 @@ def decide(data: dict, better: Callable[[dict], None] | None = None,
 def _encode(data: dict):
     return encode(data["parent"], data["via"], set(data["accept"]), data["events"], data["n"],
                   data.get("symmetry", "bfs"), data.get("node_states", "at-least-one"),
-                  data.get("suffix_pairs", True), data.get("shared_subtrees", True))
+                  data.get("suffix_pairs", True), data.get("shared_subtrees", True),
+                  data.get("unread_stay", True))
 
 
 def _cubes(data: dict, pool) -> CubeTree | None:
