@@ -22,7 +22,8 @@ from typing import TYPE_CHECKING
 
 from deeprm.induction.cubes import met
 from deeprm.induction.decode import clingo_rm, event_rm
-from deeprm.induction.sat import Pending, event_problem, single_events
+from deeprm.induction.pending import Pending
+from deeprm.induction.sat import event_problem, single_events
 from deeprm.induction.sat import start as sat_start
 from deeprm.induction.solver import Solver
 from deeprm.rm import RewardMachine

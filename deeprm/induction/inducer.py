@@ -68,8 +68,8 @@ from deeprm.induction import handover
 from deeprm.induction.cnf import DEGREE_RUNGS
 from deeprm.induction.cubes import CUBE_EVENTS
 from deeprm.induction.decode import clingo_rm
+from deeprm.induction.pending import Pending
 from deeprm.induction.result import CallStats, InductionResult
-from deeprm.induction.sat import Pending
 from deeprm.induction.simplify import simplify
 from deeprm.induction.solver import Prover, Solver
 from deeprm.induction.traces import TraceError, TraceSet, _order, strip_empty

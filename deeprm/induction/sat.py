@@ -87,21 +87,18 @@ cubes' passes come as lines ``{"progress": {...}}`` before the answer
 from __future__ import annotations
 
 import json
-import os
-import subprocess
 import sys
-import threading
 import time
 from collections import Counter
 from collections.abc import Callable
-from pathlib import Path
 
 from deeprm.induction.cnf import encode, fewest_edges, solve_by_degree
 from deeprm.induction.cubes import CubeTree, backward
+from deeprm.induction.pending import Pending
 from deeprm.induction.tree import PrefixTree
 
-POLL = 0.02  # seconds between checks of the subprocess, the deadline and ``stop``
-PROGRESS = '{"progress"'  # how the child's progress lines begin (json.dumps' spacing)
+__all__ = ["Pending", "decide", "event_problem", "help_refute", "single_events", "solve",
+           "start", "with_order"]
 
 
 def single_events(tree: PrefixTree) -> bool:
@@ -219,74 +216,6 @@ def help_refute(data: dict, progress: Callable[[dict], None] | None = None) -> d
         sat_at = backward(solver, cubes, report)
     return {"helper": True, "sat_at": sat_at, "refuted_from": last["refuted_from"],
             "seconds": time.perf_counter() - t0}
-
-
-class Pending:
-    """A problem being decided by :func:`decide` in a subprocess of this interpreter
-    (:func:`start`); :meth:`result` waits for the answer, :meth:`close` kills the
-    subprocess if it still runs. The child writes one JSON line per answer, provisional
-    ones (a model whose edges it is still reducing) before the last, and a thread here
-    keeps the latest, so that a deadline during the edge search still gets the model."""
-
-    def __init__(self, problem: dict, command: list[str] | None = None) -> None:
-        # the child imports this very package, wherever the parent found it
-        root = str(Path(__file__).resolve().parents[2])
-        env = {**os.environ, "PYTHONPATH": os.pathsep.join(
-            [root] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])}
-        command = command or [sys.executable, "-m", "deeprm.induction.sat"]  # (tests: any)
-        self.proc = subprocess.Popen(command,
-                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                     stderr=subprocess.PIPE, text=True, env=env)
-        self.latest: str | None = None  # the child's last complete answer line
-        self.progress: dict = {}  # its progress reports so far (induction.cubes), merged
-        self._reader = threading.Thread(target=self._read, daemon=True)
-        self._reader.start()
-        try:
-            self.proc.stdin.write(json.dumps(problem))
-            self.proc.stdin.close()
-        except BrokenPipeError:  # the child died at once: result() reports why
-            pass
-
-    def _read(self) -> None:
-        for line in self.proc.stdout:
-            if line.startswith(PROGRESS) and line.endswith("\n"):
-                self.progress = {**self.progress, **json.loads(line)["progress"]}
-            elif line.endswith("\n"):
-                self.latest = line
-
-    def done(self) -> bool:
-        """Whether the subprocess has ended (its core is free)."""
-        return self.proc.poll() is not None
-
-    def result(self, deadline: float | None = None,
-               stop: Callable[[], bool] | None = None) -> dict | None:
-        """The answer; if ``deadline`` (a ``time.perf_counter()`` value) or ``stop()``
-        comes first, the provisional answer so far (``"optimal": False``), or None if
-        there is none (the subprocess then runs on until :meth:`close`)."""
-        proc = self.proc
-        while proc.poll() is None:
-            if (deadline is not None and time.perf_counter() >= deadline) or (
-                    stop is not None and stop()):
-                latest = self.latest
-                return None if latest is None else json.loads(latest)
-            time.sleep(POLL)
-        self._reader.join()
-        err = proc.stderr.read()
-        if proc.returncode != 0 or self.latest is None:
-            last = (err.strip().splitlines() or ["no output"])[-1]
-            raise RuntimeError(f"the SAT subprocess (python -m deeprm.induction.sat) failed "
-                               f"with exit code {proc.returncode}: {last}")
-        return json.loads(self.latest)
-
-    def close(self) -> None:
-        """Kill the subprocess if it still runs (idempotent)."""
-        proc = self.proc
-        if proc.poll() is None:
-            proc.kill()
-        proc.wait()
-        self._reader.join()
-        for stream in (proc.stdin, proc.stdout, proc.stderr):
-            stream.close()
 
 
 def start(problem: dict) -> Pending:
