@@ -64,13 +64,11 @@ import importlib.util
 import time
 from collections.abc import Callable, Sequence
 
-from deeprm.induction import handover
+from deeprm.induction import handover, rounds
 from deeprm.induction.cnf import DEGREE_RUNGS
 from deeprm.induction.cubes import CUBE_EVENTS
-from deeprm.induction.decode import clingo_rm
 from deeprm.induction.pending import Pending
 from deeprm.induction.result import CallStats, InductionResult
-from deeprm.induction.simplify import simplify
 from deeprm.induction.solver import Prover, Solver
 from deeprm.induction.traces import TraceError, TraceSet, _order, strip_empty
 from deeprm.induction.tree import PrefixTree
@@ -236,7 +234,7 @@ class Inducer:
         if early is None and self._head_start(n):
             early = handover.start(self, n)
         try:
-            return self._search(n, t0, deadline, sub, all_marks, prover, early)
+            return rounds.search(self, n, t0, deadline, sub, all_marks, prover, early)
         finally:
             for p in prover:
                 p.close()
@@ -246,84 +244,6 @@ class Inducer:
     def _head_start(self, n: int) -> bool:
         """Whether CaDiCaL starts on count ``n`` ahead of its hand-over (``handover``)."""
         return handover.head_start_due(self, n)
-
-    def _search(self, n: int, t0: float, deadline: float | None, sub: Solver,
-                all_marks: list[int], prover: list[Prover], early: Pending | None
-                ) -> tuple[CallStats, RewardMachine | None, int]:
-        # Counterexample-guided rounds on the subset solver, searching for any model first
-        # (no optimisation), each round within `slice` conflicts. Near the hardness
-        # threshold the subset can stay satisfiable for many rounds; once a round uses up
-        # its slice, a solver on all examples takes the state count over and settles it
-        # (README: that beat alternating the two in doubling slices). A conflict budget
-        # (not a time budget) keeps the outcome deterministic. Once a model fits every
-        # trace, optimise on the subset and check the optimum again. From the first
-        # slice on, the prover (``solver.Prover``) may end the count as UNSAT early.
-        rounds, optimising, batch = 0, self.noise > 0, self.batch
-        slice_ = self.slice_conflicts if self.subset else None
-        fitting: RewardMachine | None = None  # the first model that fits every trace
-
-        def refuted() -> bool:
-            return bool(prover) and prover[0].unsat
-
-        while True:
-            rounds += 1
-            if rounds == 1 and self._hand_over_now(n):
-                sat, model, finished, handing_over = None, None, False, True
-            else:
-                limit = self.opt_conflicts if optimising and self.optimise else slice_
-                sat, model, finished = sub.solve(deadline, optimising and self.optimise,
-                                                 limit, refuted if prover else None)
-                handing_over = (sat is None and not optimising and slice_ is not None
-                                and not sub.timed_out and not refuted())
-            rm = None  # an RM the hand-over found
-            if handing_over:
-                # the subset solver used up its slice (or the count before was handed
-                # over: _hand_over_now): a solver on all examples settles the count
-                # (unless the deadline or the prover comes first)
-                if self.prover:
-                    prover.append(Prover(self, n, sub.maxpos, self.prover))
-                fsat, rm, fewest = self._settle(n, sub.maxpos, all_marks, deadline, refuted,
-                                                early)
-                if fsat is not None:
-                    sat, finished = fsat, True
-                if fewest is not None:  # CaDiCaL minimised the edges on all examples
-                    optimising, finished = True, fewest
-            stats = dict(rounds=rounds, solver_nodes=len(sub.nodes),
-                         tree_nodes=self.tree.n_nodes, optimal=finished,
-                         head_start=early is not None and self._settled_at == n,
-                         helped=self._helped == n)
-            if refuted() and not sat:  # the prover proved it: no RM with n states
-                stats.update(optimal=True, refuted_by_prover=True)
-                return CallStats(n, False, time.perf_counter() - t0, **stats), None, 0
-            if sat is None and fitting is not None:  # out of time while optimising
-                sat, model = True, None
-                stats["optimal"] = False
-            if not sat:
-                return CallStats(n, sat, time.perf_counter() - t0, **stats), None, 0
-            if rm is not None:
-                violated = 0
-            else:
-                rm, violated = (clingo_rm(model, n, self.propositions) if model is not None
-                                 else (fitting, 0))
-            wrong = [] if self.noise else self.tree.misclassified(rm)
-            if not wrong and (optimising or not self.optimise):
-                if not self.noise:
-                    rm = simplify(rm, self.tree)
-                return CallStats(n, True, time.perf_counter() - t0, **stats), rm, violated
-            if not wrong:
-                fitting, optimising = rm, True
-                continue
-            sub.ground(wrong[:batch])
-            batch *= 2
-
-    def _hand_over_now(self, n: int) -> bool:
-        """Whether count ``n`` goes to the solver on all examples without subset rounds:
-        the count before was handed over in this ``learn()`` call (``hand_over_at_once``).
-        Such a count is most likely handed over too, and CaDiCaL's head start on it
-        (``handover``) is then used at once; the rule does not depend on timing, so the
-        RM learnt is still the same with or without the head start."""
-        return (self.hand_over_at_once and self.subset and self._settled_at == n - 1
-                and n - 1 >= self._first)
 
     def learn(self, traces: TraceSet | None = None, budget: float | None = None
               ) -> InductionResult:
