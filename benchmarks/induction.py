@@ -125,6 +125,22 @@ def cases(quick: bool, seeds: int | None = None) -> list[Case]:
     return out + walk_cases
 
 
+# the CNF's and LearnRM's choices that are on by default (--no-FLAG: off)
+SWITCHES = (
+    ("suffix-pairs", "CaDiCaL's CNF with its suffix-pair clauses (the default); "
+     "--no-suffix-pairs: without them (Inducer(suffix_pairs=False))"),
+    ("shared-subtrees", "tree nodes with equal subtrees share CaDiCaL's variables (the "
+     "default; cnf.subtree_classes); --no-shared-subtrees: a node's own"),
+    ("degree-rungs", "CaDiCaL first under out-degree bounds (the default; "
+     "cnf.solve_by_degree); --no-degree-rungs: without them"),
+    ("unread-stay", "CaDiCaL's CNF makes every transition no example reads a stay (the "
+     "default; cnf.unread_stays); --no-unread-stay: leaves them free"),
+    ("hand-over-at-once", "a state count after a handed-over one goes to CaDiCaL on all "
+     "examples at once (the default; Inducer(hand_over_at_once=...)); "
+     "--no-hand-over-at-once: subset rounds first at every count"),
+)
+
+
 def log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
@@ -353,15 +369,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--no-head-start", dest="head_start", action="store_false",
                     help="start CaDiCaL only when the subset rounds hand a state count over, "
                     "never beside them (Inducer(head_start=False): one core)")
-    ap.add_argument("--suffix-pairs", action=argparse.BooleanOptionalAction, default=True,
-                    help="CaDiCaL's CNF with its suffix-pair clauses (the default); "
-                    "--no-suffix-pairs: without them (Inducer(suffix_pairs=False))")
-    ap.add_argument("--shared-subtrees", action=argparse.BooleanOptionalAction, default=True,
-                    help="tree nodes with equal subtrees share CaDiCaL's variables (the "
-                    "default; cnf.subtree_classes); --no-shared-subtrees: a node's own")
-    ap.add_argument("--degree-rungs", action=argparse.BooleanOptionalAction, default=True,
-                    help="CaDiCaL first under out-degree bounds (the default; "
-                    "cnf.solve_by_degree); --no-degree-rungs: without them")
+    for flag, text in SWITCHES:  # on by default; --no-FLAG turns one off
+        ap.add_argument(f"--{flag}", action=argparse.BooleanOptionalAction, default=True,
+                        help=text)
     ap.add_argument("--cube-helper", action=argparse.BooleanOptionalAction, default=None,
                     help="a second CaDiCaL refuting a count's cubes from the other end where "
                     "a core is free (the default on 2+ CPUs; induction.cubes); "
@@ -369,13 +379,6 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--cube-events", type=int, default=CUBE_EVENTS,
                     help=f"u0's events whose targets split CaDiCaL's search without a bound "
                     f"(Inducer(cube_events=...), default {CUBE_EVENTS}; 0: one search, no helper)")
-    ap.add_argument("--unread-stay", action=argparse.BooleanOptionalAction, default=True,
-                    help="CaDiCaL's CNF makes every transition no example reads a stay (the "
-                    "default; cnf.unread_stays); --no-unread-stay: leaves them free")
-    ap.add_argument("--hand-over-at-once", action=argparse.BooleanOptionalAction, default=True,
-                    help="a state count after a handed-over one goes to CaDiCaL on all "
-                    "examples at once (the default; Inducer(hand_over_at_once=...)); "
-                    "--no-hand-over-at-once: subset rounds first at every count")
     args = ap.parse_args(argv)
     if args.cube_events < 0:
         ap.error(f"--cube-events must be >= 0, got {args.cube_events}")
