@@ -59,7 +59,7 @@ def test_counts_after_a_hand_over_skip_the_subset_rounds(log):
         [n for n in rounds_before if n <= first]
 
 
-def test_the_same_rm_with_and_without_the_head_start(log):
+def test_the_same_rm_with_and_without_the_head_start():
     early = learn_rm(TRACES, **KW)
     late = learn_rm(TRACES, head_start=False, **KW)
     assert early.rm == late.rm and [c.sat for c in early.calls] == [c.sat for c in late.calls]

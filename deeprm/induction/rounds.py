@@ -91,6 +91,7 @@ def search(inducer: Inducer, n: int, t0: float, deadline: float | None, sub: Sol
         sub.ground(wrong[:batch])
         batch *= 2
 
+
 def hand_over_now(inducer: Inducer, n: int) -> bool:
     """Whether count ``n`` goes to the solver on all examples without subset rounds:
     the count before was handed over in this ``learn()`` call (``hand_over_at_once``).
