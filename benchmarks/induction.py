@@ -7,6 +7,7 @@
                                    [--full-solver cadical | clingo] [--no-head-start]
                                    [--no-suffix-pairs] [--no-shared-subtrees]
                                    [--no-hand-over-at-once] [--no-unread-stay]
+                                   [--json FILE] [--plot FILE]
 
 Cases (``--cases`` takes names or shell patterns, e.g. ``'rand-*'``):
 
@@ -65,6 +66,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+import induction_plot  # benchmarks/induction_plot.py
 import torch
 
 from deeprm.envs.named import get_map
@@ -236,7 +238,12 @@ def run_ours(case: Case, traces: TraceSet, budget: float, optimise: bool, repeat
     log(f"[{case.name}] ours: {status}, states {states}, {_secs(seconds)} s{best}")
     return {"tree": str(tree), "states": states, "calls": str(len(calls)),
             "per_call": per_call, "total": _secs(seconds), "equivalent": equiv,
-            "_seconds": seconds, "_ok": learnt is not None}
+            "_seconds": seconds, "_ok": learnt is not None,
+            "_json": {"name": case.name, "truth_states": case.truth.n_states,
+                      "status": status, "seconds": seconds,
+                      "learnt_states": None if learnt is None else learnt.n_states,
+                      "calls": [{"states": c.n_states, "sat": c.sat, "seconds": c.seconds,
+                                 "mark": _mark(c)} for c in calls]}}
 
 
 # -- the peer ----------------------------------------------------------------------------------
@@ -379,7 +386,14 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--cube-events", type=int, default=CUBE_EVENTS,
                     help=f"u0's events whose targets split CaDiCaL's search without a bound "
                     f"(Inducer(cube_events=...), default {CUBE_EVENTS}; 0: one search, no helper)")
+    ap.add_argument("--json", type=Path, metavar="FILE", help="also write each case's "
+                    "state counts, outcomes and seconds as JSON (benchmarks/induction_plot.py)")
+    ap.add_argument("--plot", type=Path, metavar="FILE", help="also draw them as a PNG: "
+                    "seconds per state count and so far, against the goals")
     args = ap.parse_args(argv)
+    for out in (args.json, args.plot):
+        if out is not None and not out.resolve().parent.is_dir():
+            ap.error(f"{out}: its folder does not exist")
     if args.cube_events < 0:
         ap.error(f"--cube-events must be >= 0, got {args.cube_events}")
     if args.repeat < 1:
@@ -397,7 +411,7 @@ def main(argv: list[str] | None = None) -> None:
     python, why = (None, "skipped (--no-peer)") if args.no_peer else peer_python()
     if python is None:
         log(f"dfa-identify unavailable: {why}")
-    rows, random_runs = [], []
+    rows, random_runs, ours_runs = [], [], []
     for case in selected:
         t0 = time.perf_counter()
         traces = case.make()
@@ -420,6 +434,7 @@ def main(argv: list[str] | None = None) -> None:
         rows.append([case.name, str(case.episodes), f"{len(traces.goal)}/{len(traces)}",
                      ours["tree"], ours["states"], ours["calls"], ours["per_call"],
                      ours["total"], ours["equivalent"], peer, speedup])
+        ours_runs.append(ours)
         if case.name.startswith("rand-"):
             random_runs.append((case.truth.n_states, ours))
     print(table(rows))
@@ -429,6 +444,16 @@ def main(argv: list[str] | None = None) -> None:
         print(table(per_size(random_runs), SIZE_COLUMNS))
     if python is None:
         print(f"\ndfa-identify: {why}")
+    done = [r["_json"] for r in ours_runs]
+    if args.json is not None:
+        tmp = args.json.with_name(args.json.name + ".part")
+        tmp.write_text(json.dumps({"budget": args.timeout, "cases": done}, indent=1) + "\n")
+        tmp.replace(args.json)
+        log(f"wrote {args.json}")
+    if args.plot is not None:
+        induction_plot.plot(done, args.plot, f"LearnRM per state count ({args.timeout:g} s "
+                            f"budget a case)")
+        log(f"wrote {args.plot}")
 
 
 if __name__ == "__main__":
