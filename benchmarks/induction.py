@@ -72,7 +72,8 @@ import torch
 from deeprm.envs.named import get_map
 from deeprm.induction.collect import collect_isolated, collect_team, random_rm, rm_walk_traces
 from deeprm.induction.cubes import CUBE_EVENTS
-from deeprm.induction.inducer import CLASP_CONFIGURATIONS, FULL_SOLVERS, SYMMETRY, Inducer
+from deeprm.induction.inducer import Inducer
+from deeprm.induction.options import CLASP_CONFIGURATIONS, FULL_SOLVERS, SYMMETRY
 from deeprm.induction.traces import TraceSet, strip_empty
 from deeprm.rm import RewardMachine, equivalent, task_rms
 

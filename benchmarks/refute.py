@@ -42,7 +42,8 @@ import time
 from induction import cases, log, table  # benchmarks/induction.py
 
 from deeprm.induction.cnf import NODE_STATES
-from deeprm.induction.inducer import SYMMETRY, Inducer
+from deeprm.induction.inducer import Inducer
+from deeprm.induction.options import SYMMETRY
 from deeprm.induction.sat import event_problem, with_order
 from deeprm.induction.sat import solve as sat_solve
 from deeprm.induction.solver import Solver

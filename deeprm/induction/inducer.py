@@ -60,11 +60,10 @@ same traces give the same RM.
 
 from __future__ import annotations
 
-import importlib.util
 import time
 from collections.abc import Callable, Sequence
 
-from deeprm.induction import handover, rounds
+from deeprm.induction import handover, options, rounds
 from deeprm.induction.cnf import DEGREE_RUNGS
 from deeprm.induction.cubes import CUBE_EVENTS
 from deeprm.induction.pending import Pending
@@ -74,11 +73,6 @@ from deeprm.induction.traces import TraceError, TraceSet, _order, strip_empty
 from deeprm.induction.tree import PrefixTree
 from deeprm.induction.two_state import two_state
 from deeprm.rm import RewardMachine
-
-FULL_SOLVERS = ("cadical", "clingo")  # the hand-over's solver on all examples
-SYMMETRY = ("bfs", "first-use")  # rm.lp's symmetry breakings (firstuse = 0 / 1)
-CLASP_CONFIGURATIONS = ("auto", "frumpy", "jumpy", "tweety", "handy", "crafty", "trendy",
-                        "many")
 
 
 class Inducer:
@@ -111,33 +105,8 @@ class Inducer:
         cube_helper: bool | None = None,
         hand_over_at_once: bool = True,
     ) -> None:
-        if not propositions or len(set(propositions)) != len(propositions):
-            raise ValueError(f"propositions must be distinct and non-empty: {propositions}")
-        if max_states < 2:
-            raise ValueError(f"max_states must be >= 2, got {max_states}")
-        if noise < 0:
-            raise ValueError(f"noise must be >= 0, got {noise}")
-        if timeout is not None and timeout <= 0:
-            raise ValueError(f"timeout must be positive, got {timeout}")
-        if symmetry not in SYMMETRY:
-            raise ValueError(f"symmetry must be one of {', '.join(SYMMETRY)}, got {symmetry!r}")
-        for rung in degree_rungs:
-            if (len(rung) != 2 or not all(isinstance(x, int) for x in rung)
-                    or rung[0] < 0 or rung[1] < 1):
-                raise ValueError(f"degree_rungs must be (K, conflicts) pairs of integers, "
-                                 f"K >= 0 and conflicts >= 1, got {rung!r}")
-        if not isinstance(cube_events, int) or cube_events < 0:
-            raise ValueError(f"cube_events must be an integer >= 0, got {cube_events!r}")
-        if full_solver not in FULL_SOLVERS:
-            raise ValueError(f"full_solver must be one of {', '.join(FULL_SOLVERS)}, "
-                             f"got {full_solver!r}")
-        if full_solver == "cadical" and importlib.util.find_spec("pysat") is None:
-            raise ValueError("full_solver='cadical' needs python-sat (pip install python-sat); "
-                             "full_solver='clingo' needs nothing more")
-        for what, conf in (("configuration", configuration), ("prover", prover)):
-            if conf is not None and conf not in CLASP_CONFIGURATIONS:
-                raise ValueError(f"{what} must be one of clasp's configurations "
-                                 f"({', '.join(CLASP_CONFIGURATIONS)}), got {conf!r}")
+        # every parameter, checked at once (induction.options): one error naming each problem
+        options.check({k: v for k, v in locals().items() if k != "self"})
         self.propositions = tuple(propositions)
         self._prop = {p: i for i, p in enumerate(self.propositions)}
         self.max_states, self.timeout, self.noise = max_states, timeout, noise
