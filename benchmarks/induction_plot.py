@@ -110,6 +110,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--out", type=Path, required=True, help="the PNG to write")
     ap.add_argument("--title", default="", help="the figure's title")
     args = ap.parse_args(argv)
+    if not args.out.resolve().parent.is_dir():
+        sys.exit(f"error: {args.out}: its folder does not exist")
     try:
         cases = load(args.runs)
     except ValueError as exc:

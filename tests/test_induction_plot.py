@@ -97,3 +97,15 @@ def test_a_bad_file_fails_with_its_name_and_no_png(tmp_path, capsys, text, why):
         induction_plot.main([str(bad), "--out", str(png)])
     assert str(bad) in str(exc.value) and why in str(exc.value)
     assert not png.exists()
+
+
+def test_an_output_folder_that_does_not_exist_is_named(tmp_path):
+    runs = tmp_path / "runs.json"
+    runs.write_text(json.dumps({"cases": synthetic()}))
+    missing = tmp_path / "nowhere" / "out.png"
+    with pytest.raises(SystemExit) as exc:
+        induction_plot.main([str(runs), "--out", str(missing)])
+    assert f"{missing}: its folder does not exist" in str(exc.value)
+    with pytest.raises(SystemExit):  # argparse's error: exit status 2
+        induction.main(["--cases", "rand-4-s0", "--no-peer", "--json", str(missing)])
+    assert not missing.parent.exists()
