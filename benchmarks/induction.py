@@ -76,6 +76,7 @@ from deeprm.induction.inducer import Inducer
 from deeprm.induction.options import CLASP_CONFIGURATIONS, FULL_SOLVERS, SYMMETRY
 from deeprm.induction.traces import TraceSet, strip_empty
 from deeprm.rm import RewardMachine, equivalent, task_rms
+from deeprm.training.rundir import write_atomic
 
 HERE = Path(__file__).resolve().parent
 PEER_VENV = HERE / "peers" / "venv"
@@ -447,9 +448,8 @@ def main(argv: list[str] | None = None) -> None:
         print(f"\ndfa-identify: {why}")
     done = [r["_json"] for r in ours_runs]
     if args.json is not None:
-        tmp = args.json.with_name(args.json.name + ".part")
-        tmp.write_text(json.dumps({"budget": args.timeout, "cases": done}, indent=1) + "\n")
-        tmp.replace(args.json)
+        write_atomic(args.json, json.dumps({"budget": args.timeout, "cases": done},
+                                           indent=1) + "\n")
         log(f"wrote {args.json}")
     if args.plot is not None:
         induction_plot.plot(done, args.plot, f"LearnRM per state count ({args.timeout:g} s "

@@ -17,6 +17,7 @@ or null: out of time), "seconds", "mark"}]}]}``; ``mark`` as the table's (``d``,
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import sys
 from pathlib import Path
@@ -24,6 +25,8 @@ from pathlib import Path
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
+
+from deeprm.training.rundir import write_atomic
 
 GOALS = {10: 60.0, 12: 120.0}  # seconds for a whole case: random RMs of 10 and 12 states
 FLOOR = 1e-4  # seconds: the figure's least (log scale); faster counts are drawn there
@@ -94,14 +97,10 @@ def figure(cases: list[dict], title: str = "") -> Figure:
 
 
 def plot(cases: list[dict], out: Path, title: str = "") -> None:
-    """Write :func:`figure` as a PNG (to a temporary name first: no half-written file)."""
-    out = Path(out)
-    tmp = out.with_name(out.name + ".part")
-    try:
-        figure(cases, title).savefig(tmp, format="png", dpi=110)
-        tmp.replace(out)
-    finally:
-        tmp.unlink(missing_ok=True)
+    """Write :func:`figure` as a PNG (``rundir.write_atomic``: no half-written file)."""
+    png = io.BytesIO()
+    figure(cases, title).savefig(png, format="png", dpi=110)
+    write_atomic(Path(out), png.getvalue())
 
 
 def main(argv: list[str] | None = None) -> None:
