@@ -57,76 +57,25 @@ import fnmatch
 import gc
 import json
 import math
-import os
 import statistics
-import subprocess
-import sys
 import time
-from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 
 import induction_plot  # benchmarks/induction_plot.py
 import torch
+from induction_cases import Case, cases  # benchmarks/induction_cases.py
+from induction_peer import REPEAT_BELOW, log, peer_python, run_peer, secs, speed_up
 
-from deeprm.envs.named import get_map
-from deeprm.induction.collect import collect_isolated, collect_team, random_rm, rm_walk_traces
 from deeprm.induction.cubes import CUBE_EVENTS
 from deeprm.induction.inducer import Inducer
 from deeprm.induction.options import CLASP_CONFIGURATIONS, FULL_SOLVERS, SYMMETRY
 from deeprm.induction.traces import TraceSet, strip_empty
-from deeprm.rm import RewardMachine, equivalent, task_rms
+from deeprm.rm import RewardMachine, equivalent
 from deeprm.training.rundir import write_atomic
 
-HERE = Path(__file__).resolve().parent
-PEER_VENV = HERE / "peers" / "venv"
-PEER_RUNNER = HERE / "peer_dfa_identify.py"
-RANDOM_PROPS = {4: 6, 6: 7, 8: 8, 10: 9, 12: 10}
 MAX_STATES = 16
-REPEAT_BELOW = 1.0  # seconds: faster cases are timed as the best of --repeat runs
-TIME_FLOOR = 1e-6  # seconds: the least time a speed-up divides by (a microsecond)
-GLOBAL_WALK_BIAS = 0.35  # the global RMs need 6+ events in order: steer the walks harder
 COLUMNS = ("case", "episodes/walks", "traces (goal/all)", "tree", "states (truth/learnt)", "calls",
            "s per call (n:s)", "total s", "equivalent", "dfa-identify s (states)", "speed-up")
-
-
-@dataclass
-class Case:
-    """One induction problem: the truth and how to make its traces (``episodes`` of them)."""
-
-    name: str
-    truth: RewardMachine
-    episodes: int
-    make: Callable[[], TraceSet]
-
-
-def cases(quick: bool, seeds: int | None = None) -> list[Case]:
-    """The benchmark's cases; ``seeds`` random RMs per size (default: 1 with ``quick``,
-    else 2)."""
-    iso, team, walks = (100, 2000, 1000) if quick else (300, 10000, 3000)
-    out, walk_cases = [], []
-    for task, map_name, n, prefix in (("three-buttons", "three-buttons", 3, "tb"),
-                                      ("rendezvous", "rendezvous", 2, "rv")):
-        m = get_map(map_name)
-        glob, local = task_rms(task, n)
-        for i, rm in enumerate(local):
-            out.append(Case(f"{prefix}-a{i + 1}", rm, iso,
-                            lambda m=m, i=i: collect_isolated(m, i, iso, seed=0)))
-            walk_cases.append(Case(f"{prefix}-a{i + 1}-walk", rm, 500,
-                                   lambda rm=rm, i=i: rm_walk_traces(rm, 500, seed=i)))
-        out.append(Case(f"{prefix}-global", glob, team,
-                        lambda m=m: collect_team(m, team, seed=0)))
-        walk_cases.append(Case(f"{prefix}-global-walk", glob, walks, lambda rm=glob: (
-            rm_walk_traces(rm, walks, p_goal_bias=GLOBAL_WALK_BIAS, seed=0))))
-    sizes = (4, 6, 8) if quick else (4, 6, 8, 10, 12)
-    for size in sizes:
-        for seed in range(seeds or (1 if quick else 2)):
-            rm = random_rm(size, RANDOM_PROPS[size], seed)
-            out.append(Case(f"rand-{size}-s{seed}", rm, 500,
-                            lambda rm=rm, seed=seed: rm_walk_traces(rm, 500, seed=seed)))
-    if quick:
-        walk_cases = [c for c in walk_cases if c.name.endswith("global-walk")]
-    return out + walk_cases
 
 
 # the CNF's and LearnRM's choices that are on by default (--no-FLAG: off)
@@ -144,9 +93,6 @@ SWITCHES = (
      "--no-hand-over-at-once: subset rounds first at every count"),
 )
 
-
-def log(msg: str) -> None:
-    print(msg, file=sys.stderr, flush=True)
 
 
 # -- ours --------------------------------------------------------------------------------------
@@ -197,14 +143,6 @@ def warm_up() -> None:
         Inducer(("a", "b")).learn(traces)
 
 
-def _secs(seconds: float) -> str:
-    """Seconds with two decimals, four below 0.01 s (the direct two-state calls), and in
-    scientific notation below 0.0001 s."""
-    if seconds >= 0.01:
-        return f"{seconds:.2f}"
-    return f"{seconds:.4f}" if seconds >= 1e-4 else f"{seconds:.1e}"
-
-
 def run_ours(case: Case, traces: TraceSet, budget: float, optimise: bool, repeat: int = 1,
              **options) -> dict:
     def fresh() -> Inducer:
@@ -235,87 +173,17 @@ def run_ours(case: Case, traces: TraceSet, budget: float, optimise: bool, repeat
     else:
         states = f"{case.truth.n_states} / {learnt.n_states}"
         equiv = "yes" if equivalent(learnt, case.truth, labels="events")[0] else "no"
-    per_call = " ".join(f"{c.n_states}:{_secs(c.seconds)}{_mark(c)}" for c in calls)
+    per_call = " ".join(f"{c.n_states}:{secs(c.seconds)}{_mark(c)}" for c in calls)
     best = f", best of {runs}" if runs > 1 else ""
-    log(f"[{case.name}] ours: {status}, states {states}, {_secs(seconds)} s{best}")
+    log(f"[{case.name}] ours: {status}, states {states}, {secs(seconds)} s{best}")
     return {"tree": str(tree), "states": states, "calls": str(len(calls)),
-            "per_call": per_call, "total": _secs(seconds), "equivalent": equiv,
+            "per_call": per_call, "total": secs(seconds), "equivalent": equiv,
             "_seconds": seconds, "_ok": learnt is not None,
             "_json": {"name": case.name, "truth_states": case.truth.n_states,
                       "status": status, "seconds": seconds,
                       "learnt_states": None if learnt is None else learnt.n_states,
                       "calls": [{"states": c.n_states, "sat": c.sat, "seconds": c.seconds,
                                  "mark": _mark(c)} for c in calls]}}
-
-
-# -- the peer ----------------------------------------------------------------------------------
-def peer_python(venv: Path = PEER_VENV, package: str = "dfa-identify",
-                module: str = "dfa_identify") -> tuple[Path | None, str]:
-    """The python of a peer's own venv with ``package`` installed (created on first use),
-    or None and why not."""
-    python = venv / "bin" / "python"
-    if python.exists() and _imports(python, module):
-        return python, ""
-    log(f"creating {venv} and installing {package} (once) ...")
-    try:
-        subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True,
-                       capture_output=True, text=True, timeout=300)
-        subprocess.run([str(python), "-m", "pip", "install", "-q", package], check=True,
-                       capture_output=True, text=True, timeout=900)
-    except subprocess.CalledProcessError as e:
-        return None, f"pip could not install {package}: {(e.stderr or '').strip()[-300:]}"
-    except (OSError, subprocess.TimeoutExpired) as e:
-        return None, f"could not set up the {package} venv: {e}"
-    return (python, "") if _imports(python, module) else (None, f"{module} does not import")
-
-
-def _imports(python: Path, module: str) -> bool:
-    probe = subprocess.run([str(python), "-c", f"import {module}"], capture_output=True)
-    return probe.returncode == 0
-
-
-def peer_examples(traces: TraceSet) -> dict[str, list[list[str]]]:
-    """Goal traces as accepted words, incomplete as rejected; a symbol per label
-    (its propositions joined by ``+``), empty labels stripped, duplicates merged."""
-    def words(ts: set) -> list[list[str]]:
-        stripped = {tuple("+".join(sorted(label)) for label in strip_empty(t)) for t in ts}
-        return [list(w) for w in sorted(stripped, key=lambda w: (len(w), w))]
-
-    return {"accepting": words(traces.goal), "rejecting": words(traces.incomplete)}
-
-
-def run_peer(python: Path, traces: TraceSet, timeout: float, repeat: int = 1
-             ) -> tuple[str, float | None]:
-    """``(cell text, seconds or None)`` of dfa-identify on the examples of ``traces`` (the
-    best of ``repeat`` runs if its first takes under ``REPEAT_BELOW``)."""
-    data = json.dumps({**peer_examples(traces), "repeat": repeat, "repeat_below": REPEAT_BELOW,
-                       "repeat_budget": timeout / 2})  # repeats never run into the timeout
-    env = {**os.environ, "PYTHONHASHSEED": "0"}
-    try:
-        out = subprocess.run([str(python), str(PEER_RUNNER)], input=data, text=True,
-                             capture_output=True, timeout=timeout, env=env)
-    except subprocess.TimeoutExpired:
-        return f"timeout ({timeout:.0f} s)", None
-    if out.returncode != 0:
-        last = (out.stderr.strip().splitlines() or ["?"])[-1]
-        log(f"dfa-identify failed: {out.stderr.strip()[-500:]}")
-        return f"error: {last[:40]}", None
-    res = json.loads(out.stdout)
-    return f"{_secs(res['seconds'])} ({res['states']})", res["seconds"]
-
-
-def _speedup(ours: float | None, peer: float | None, peer_timeout: float | None) -> str:
-    """Peer time over ours (single runs: below a millisecond, expect noise); a lower bound
-    if the peer timed out; "-" if ours timed out or no bound holds."""
-    if ours is None:
-        return "-"
-    if peer is not None:
-        ratio = peer / max(ours, TIME_FLOOR)
-        return f"{ratio:.0f}x" if ratio >= 10 else f"{ratio:.1f}x"
-    if peer_timeout is None or peer_timeout <= ours:
-        return "-"  # no bound: the peer was stopped before ours finished
-    bound = peer_timeout / max(ours, TIME_FLOOR)
-    return f">{math.floor(bound)}x" if bound >= 10 else f">{math.floor(bound * 10) / 10:g}x"
 
 
 SIZE_COLUMNS = ("states", "cases", "learnt", "learnt = truth's size", "median s", "max s")
@@ -329,16 +197,16 @@ def per_size(runs: list[tuple[int, dict]]) -> list[list[str]]:
     rows = []
     for size in sorted({n for n, _ in runs}):
         mine = [r for n, r in runs if n == size]
-        secs = sorted(r["_seconds"] if r["_ok"] else math.inf for r in mine)
+        times = sorted(r["_seconds"] if r["_ok"] else math.inf for r in mine)
         learnt = [r for r in mine if r["_ok"]]
         same = sum(r["states"].endswith(f"/ {size}") for r in learnt)
         rows.append([str(size), str(len(mine)), str(len(learnt)), str(same),
-                     _secs_or_timeout(statistics.median(secs)), _secs_or_timeout(secs[-1])])
+                     _secs_or_timeout(statistics.median(times)), _secs_or_timeout(times[-1])])
     return rows
 
 
 def _secs_or_timeout(seconds: float) -> str:
-    return "timeout" if math.isinf(seconds) else _secs(seconds)
+    return "timeout" if math.isinf(seconds) else secs(seconds)
 
 
 # -- table -------------------------------------------------------------------------------------
@@ -431,7 +299,7 @@ def main(argv: list[str] | None = None) -> None:
         if python is not None:
             peer, peer_s = run_peer(python, traces, peer_timeout, args.repeat)
             log(f"[{case.name}] dfa-identify: {peer}")
-            speedup = _speedup(ours["_seconds"] if ours["_ok"] else None, peer_s,
+            speedup = speed_up(ours["_seconds"] if ours["_ok"] else None, peer_s,
                                peer_timeout if peer.startswith("timeout") else None)
         rows.append([case.name, str(case.episodes), f"{len(traces.goal)}/{len(traces)}",
                      ours["tree"], ours["states"], ours["calls"], ours["per_call"],
