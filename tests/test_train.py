@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import fcntl
 import json
+import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -28,12 +31,26 @@ def rows(run: Path) -> list[dict]:
     return [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
 
 
-@pytest.fixture(scope="module")
-def learnt_run(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("runs") / "a"
-    train("--task", "rendezvous", "--rm", "learnt", "--seed", "0", "--out", str(out), *SHORT,
-          "--eps-start", "0.9")
+@pytest.fixture(scope="session")
+def shared_learnt_run(tmp_path_factory) -> Path:
+    """One short learnt run, made once per test session: under pytest-xdist the workers
+    share their base folder's parent, and a file lock lets the first of them train it."""
+    base = tmp_path_factory.getbasetemp()
+    root = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+    out = root / "learnt-run"
+    with open(root / "learnt-run.lock", "w") as held:
+        fcntl.flock(held, fcntl.LOCK_EX)
+        if not (out / "summary.json").exists():  # none yet, or a worker's failed attempt
+            shutil.rmtree(out, ignore_errors=True)
+            train("--task", "rendezvous", "--rm", "learnt", "--seed", "0", "--out", str(out),
+                  *SHORT, "--eps-start", "0.9")
     return out
+
+
+@pytest.fixture
+def learnt_run(shared_learnt_run, tmp_path) -> Path:
+    """A copy of the shared run of this test's own, free to lock and write to."""
+    return Path(shutil.copytree(shared_learnt_run, tmp_path / "a"))
 
 
 def test_run_directory_layout(learnt_run):
