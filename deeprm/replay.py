@@ -27,7 +27,7 @@ from matplotlib.patches import Circle, Rectangle
 
 from deeprm.envs.layout import GridMap
 from deeprm.envs.named import get_map
-from deeprm.recording import (
+from deeprm.scene import (
     DOOR_RGB,
     RENDEZVOUS_RGB,
     WALL_RGB,

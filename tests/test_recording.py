@@ -10,9 +10,10 @@ from pathlib import Path
 import pytest
 
 from deeprm.envs.named import get_map
-from deeprm.recording import Recorder, metric_values, recorded_times, rm_graph
+from deeprm.recording import Recorder, recorded_times
 from deeprm.rm.io_json import to_dict
 from deeprm.rm.library import three_buttons_local
+from deeprm.scene import metric_values, rm_graph
 
 ROOT = Path(__file__).resolve().parents[1]
 FLAGS = ["yellow", "green", "red", "a2_on_red", "a3_on_red", "goal"]

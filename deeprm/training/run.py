@@ -20,8 +20,9 @@ from tqdm import tqdm
 
 from deeprm.config import Config
 from deeprm.envs.named import get_map
-from deeprm.recording import Recorder, metric_values
+from deeprm.recording import Recorder
 from deeprm.rm.io_json import to_dict
+from deeprm.scene import metric_values
 from deeprm.training import rundir
 from deeprm.training.agent import AgentRun
 from deeprm.training.evaluate import EvalResult, evaluate_team
