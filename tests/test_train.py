@@ -42,8 +42,9 @@ def shared_learnt_run(tmp_path_factory) -> Path:
         fcntl.flock(held, fcntl.LOCK_EX)
         if not (out / "summary.json").exists():  # none yet, or a worker's failed attempt
             shutil.rmtree(out, ignore_errors=True)
-            train("--task", "rendezvous", "--rm", "learnt", "--seed", "0", "--out", str(out),
-                  *SHORT, "--eps-start", "0.9")
+            proc = train("--task", "rendezvous", "--rm", "learnt", "--seed", "0", "--out",
+                         str(out), *SHORT, "--eps-start", "0.9")
+            (root / "learnt-run.stdout").write_text(proc.stdout)
     return out
 
 
@@ -74,6 +75,16 @@ def test_run_directory_layout(learnt_run):
     assert (learnt_run / "checkpoint.pt").exists()
     summary = json.loads((learnt_run / "summary.json").read_text())
     assert summary["steps"] == 1600
+
+
+def test_the_last_line_sums_the_run_up(shared_learnt_run):
+    last = (shared_learnt_run.parent / "learnt-run.stdout").read_text().splitlines()[-1]
+    summary = json.loads((shared_learnt_run / "summary.json").read_text())
+    steps = summary["final_team_steps"]
+    assert last == (f"done: 1600 steps/agent, team success "
+                    f"{summary['final_team_success']:.2f}, steps to goal {steps:.1f}, "
+                    f"RM states {summary['rm_states']}, first success at step "
+                    f"{summary['first_team_success_step']}; files in {shared_learnt_run}/")
 
 
 def test_same_seed_same_metrics(learnt_run, tmp_path):

@@ -190,6 +190,8 @@ def _summary(run: Run, run_dir: Path, wall: float) -> None:
                "inducer_seconds": [round(a.stats.inducer_seconds, 3) for a in run.agents],
                "wall_s_this_session": round(wall, 1), "notes": run.notes}
     rundir.write_atomic(run_dir / "summary.json", json.dumps(summary, indent=2))
-    print(f"done: {run.step} steps/agent, team success {summary['final_team_success']}, "
-          f"steps to goal {summary['final_team_steps']}, RM states {summary['rm_states']}, "
+    success, steps = summary["final_team_success"], summary["final_team_steps"]
+    print(f"done: {run.step} steps/agent, team success "
+          f"{'-' if success is None else f'{success:.2f}'}, steps to goal "
+          f"{'-' if steps is None else f'{steps:.1f}'}, RM states {summary['rm_states']}, "
           f"first success at step {first}; files in {run_dir}/")
