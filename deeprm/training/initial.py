@@ -21,9 +21,12 @@ from deeprm.envs.layout import GridMap
 from deeprm.envs.team_env import TeamGridEnv
 from deeprm.induction.collect import run_episodes
 from deeprm.induction.inducer import Inducer
+from deeprm.induction.result import CallStats, count_line
 from deeprm.rm import RewardMachine, RMError, project
 from deeprm.rm.library import task_rms
 from deeprm.tasks import local_propositions
+
+SHOW_COUNT_S = 1.0  # --rm global prints each state count that took this long, as settled
 
 
 @dataclass
@@ -67,8 +70,11 @@ def _global(cfg: Config, gridmap: GridMap, props: list[tuple[str, ...]],
                 f"episodes, so no global RM can be learnt; the agents keep trivial RMs "
                 f"(never rewarded)")
         return InitialRMs(trivial, notes=[note], info=info)
+    print(f"--rm global: learning one RM over {len(traces.propositions)} team propositions "
+          f"from {len(traces.goal)} goal and {len(traces.incomplete)} incomplete team traces",
+          flush=True)
     result = Inducer(traces.propositions, timeout=cfg.induction_timeout,
-                     max_states=64).learn(traces)
+                     max_states=64).learn(traces, on_count=_settled)
     info |= {"inducer_seconds": result.seconds, "inducer_status": result.status}
     g = result.rm
     if g is None:
@@ -86,3 +92,10 @@ def _global(cfg: Config, gridmap: GridMap, props: list[tuple[str, ...]],
             f"trivial RMs"])
     return InitialRMs(local, global_rm=g, notes=[f"{learnt}, projected onto each agent"],
                       info=info)
+
+
+def _settled(call: CallStats) -> None:
+    """The global RM's state counts as the inducer's CLI prints them (the slow ones only:
+    the paper's tasks settle every count within milliseconds, larger teams may not)."""
+    if call.seconds >= SHOW_COUNT_S:
+        print(f"--rm global:{count_line(call)}", flush=True)
