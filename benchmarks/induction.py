@@ -86,7 +86,7 @@ SWITCHES = (
     ("shared-subtrees", "tree nodes with equal subtrees share CaDiCaL's variables (the "
      "default; cnf.subtree_classes); --no-shared-subtrees: a node's own"),
     ("degree-rungs", "CaDiCaL first under out-degree bounds (the default; "
-     "cnf.solve_by_degree); --no-degree-rungs: without them"),
+     "search.solve_by_degree); --no-degree-rungs: without them"),
     ("unread-stay", "CaDiCaL's CNF makes every transition no example reads a stay (the "
      "default; cnf.unread_stays); --no-unread-stay: leaves them free"),
     ("hand-over-at-once", "a state count after a handed-over one goes to CaDiCaL on all "

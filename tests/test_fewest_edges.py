@@ -1,4 +1,4 @@
-"""CaDiCaL's edge search after the hand-over (deeprm.induction.cnf.fewest_edges): among the
+"""CaDiCaL's edge search after the hand-over (deeprm.induction.search.fewest_edges): among the
 RMs with the state count found, fewer edges, proven the fewest on all examples where its
 conflict budget allows; a deadline during the search keeps the model found so far."""
 

@@ -121,7 +121,7 @@ def out_degrees(transitions: list[list[int]]) -> list[int]:
 
 @pytest.mark.parametrize("size,props,seed", [(4, 6, 1), (5, 6, 2), (6, 7, 0)])
 def test_out_degree_rungs_keep_every_answer(size, props, seed):
-    """Bounds first (cnf.solve_by_degree), then none: the same answer at every count, a
+    """Bounds first (search.solve_by_degree), then none: the same answer at every count, a
     model that fits, found under its bound where it says so; a bound no RM meets (0) or a
     rung out of conflicts (50) falls through to the unbounded search."""
     truth = random_rm(size, props, seed)

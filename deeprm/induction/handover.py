@@ -83,7 +83,7 @@ def settle(inducer: Inducer, n: int, maxpos: int, all_marks: list[int],
     the other end (``inducer.cube_helper``: ``induction.cubes``), and the count is refuted
     where the two passes meet.
 
-    CaDiCaL minimises the edges itself (``induction.cnf.fewest_edges``, within the
+    CaDiCaL minimises the edges itself (``induction.search.fewest_edges``, within the
     inducer's ``opt_conflicts``): on all examples each bound is a few hundred
     conflicts, where clingo's optimisation on the subset often spent its whole budget
     without a model that fits every trace (README, Learning reward machines)."""

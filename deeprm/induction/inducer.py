@@ -16,7 +16,7 @@ in one clingo ``Control`` per state count and grows by multi-shot grounding
 learnt, also across calls as Algorithm 1 adds traces. Among minimal-state RMs clingo
 returns one with the fewest edges, then the fewest literals, on the subset (``optimise``);
 where CaDiCaL found the count's model, CaDiCaL itself minimises the edges, on all examples
-(``induction.cnf.fewest_edges``), and clingo does not optimise again. Both within
+(``induction.search.fewest_edges``), and clingo does not optimise again. Both within
 ``opt_conflicts`` conflicts: a model not proven to have the fewest edges is still returned.
 
 The CNF has its suffix-pair clauses (``induction.sat``; ``suffix_pairs=False``: without
@@ -25,7 +25,7 @@ equal subtrees (``shared_subtrees``: ``induction.cnf.subtree_classes``), and it 
 every transition that no example reads a stay (``unread_stay``:
 ``induction.cnf.unread_stays``); CaDiCaL searches
 it first under bounds on the events each state moves on (``degree_rungs``:
-``induction.cnf.solve_by_degree``; ``()``: without); the answer is the CNF's own either
+``induction.search.solve_by_degree``; ``()``: without); the answer is the CNF's own either
 way, so the state count stays minimal.
 
 Where the count before was handed over, CaDiCaL starts on the next count ahead of its
@@ -64,10 +64,10 @@ import time
 from collections.abc import Callable, Sequence
 
 from deeprm.induction import handover, options, rounds
-from deeprm.induction.cnf import DEGREE_RUNGS
 from deeprm.induction.cubes import CUBE_EVENTS
 from deeprm.induction.pending import Pending
 from deeprm.induction.result import CallStats, InductionResult
+from deeprm.induction.search import DEGREE_RUNGS
 from deeprm.induction.solver import Prover, Solver
 from deeprm.induction.traces import TraceError, TraceSet, _order, strip_empty
 from deeprm.induction.tree import PrefixTree
@@ -127,7 +127,7 @@ class Inducer:
         self.shared_subtrees = shared_subtrees
         # an event no tree node in u reads leaves u where it is (cnf.unread_stays)
         self.unread_stay = unread_stay
-        # CaDiCaL's search under out-degree bounds first (cnf.solve_by_degree)
+        # CaDiCaL's search under out-degree bounds first (search.solve_by_degree)
         self.degree_rungs = tuple(tuple(r) for r in degree_rungs)
         # CaDiCaL ahead of a hand-over (_head_start); by default where 2+ CPUs are ours
         self.head_start = handover.usable_cpus() > 1 if head_start is None else head_start
@@ -255,7 +255,7 @@ class Inducer:
         ask while it runs): ``{}`` outside a call, else ``{"states": n, "seconds": s}``
         (the state count at work and its seconds so far), and while CaDiCaL settles it
         on all examples (``handover``) also ``"cadical": True``, ``"bound"`` (the
-        out-degree bound of the rung it is on, ``cnf.solve_by_degree``; None past them)
+        out-degree bound of the rung it is on, ``search.solve_by_degree``; None past them)
         and the cubes' reports (``induction.cubes``): ``"cubes"`` (their number) and
         ``"refuted_below"`` once it walks them, ``"refuted_from"`` once the helper has
         refuted some."""

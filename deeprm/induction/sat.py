@@ -14,7 +14,7 @@ interrupted: the deadline kills the process. :func:`start` returns a :class:`Pen
 handle, so that the inducer can start CaDiCaL before it knows it needs the answer
 (``Inducer(head_start=True)``); :func:`solve` starts and waits. With
 ``"optimise_conflicts"``, a model is followed by models with ever fewer edges, on all
-examples (``induction.cnf.fewest_edges``); each is written out as found, so a deadline
+examples (``induction.search.fewest_edges``); each is written out as found, so a deadline
 during that search still gets the best model so far.
 
 With one event per label, rm.lp's machine reduces to a transition choice per (state,
@@ -72,7 +72,7 @@ number ``i``) plus ``"n"`` and, optional, ``"symmetry"``, ``"solver"``, ``"node_
 ``"suffix_pairs"`` (default true), ``"shared_subtrees"`` (default true: above),
 ``"unread_stay"`` (default true: above),
 ``"degree_rungs"`` (``[[K, conflicts], ...]``, default none:
-:func:`~deeprm.induction.cnf.solve_by_degree`), ``"cube_events"`` (default 0: one search;
+:func:`~deeprm.induction.search.solve_by_degree`), ``"cube_events"`` (default 0: one search;
 ``induction.cubes``), ``"helper"`` (the cubes' backward pass instead:
 :func:`help_refute`) and ``"optimise_conflicts"``;
 :func:`decide` answers ``{"sat", "seconds", "conflicts", "vars", "clauses", "transitions",
@@ -92,9 +92,10 @@ import time
 from collections import Counter
 from collections.abc import Callable
 
-from deeprm.induction.cnf import encode, fewest_edges, solve_by_degree
+from deeprm.induction.cnf import encode
 from deeprm.induction.cubes import CubeTree, backward
 from deeprm.induction.pending import Pending
+from deeprm.induction.search import fewest_edges, solve_by_degree
 from deeprm.induction.tree import PrefixTree
 
 __all__ = ["Pending", "decide", "event_problem", "help_refute", "single_events", "solve",
@@ -136,7 +137,7 @@ def decide(data: dict, better: Callable[[dict], None] | None = None,
            progress: Callable[[dict], None] | None = None) -> dict:
     """Solve one problem (module docstring) to the end; the answer as a dict. With
     ``"optimise_conflicts": C`` (C > 0), a model is followed by models with fewer edges
-    (:func:`~deeprm.induction.cnf.fewest_edges`, C conflicts in all); ``better(answer)``
+    (:func:`~deeprm.induction.search.fewest_edges`, C conflicts in all); ``better(answer)``
     hears of each model before the last, as a provisional answer. With
     ``"cube_events": E`` (E > 0, breadth-first symmetry only) the search without a bound
     goes through ``induction.cubes``' cubes, reporting to ``progress``; with ``"helper":
