@@ -64,7 +64,7 @@ def solve_by_degree(solver, pool, n: int, k: int, rungs: list[tuple[int, int]],
 def fewest_edges(solver, pool, n: int, k: int, true: set[int], conflicts: int,
                  better: Callable[[set[int]], None] | None = None
                  ) -> tuple[set[int], bool, int]:
-    """From a model of :func:`encode`'s CNF in ``solver`` (a python-sat solver;
+    """From a model of ``induction.cnf.encode``'s CNF in ``solver`` (a python-sat solver;
     ``true``: the model's true variables), models with fewer and fewer edges, each bound
     one below the last model's count, within ``conflicts`` conflicts in all (a conflict
     budget, so the result is deterministic). Returns the last model's true variables,
