@@ -18,9 +18,11 @@ from deeprm.tasks import local_propositions
 from deeprm.training import initial
 
 
-def fresh_team_traces(gridmap, episodes: int, seed: int):
-    """Random team episodes the global RM has never seen (another seed than its own)."""
-    env = TeamGridEnv(gridmap, batch_size=64, max_steps=1000, seed=seed)
+def fresh_team_traces(gridmap, cfg, episodes: int, seed: int):
+    """Random team episodes the global RM has never seen (another seed than its own), in
+    the env the run learnt it in (``cfg``'s labelling and slip)."""
+    env = TeamGridEnv(gridmap, batch_size=64, max_steps=cfg.max_steps, labelling=cfg.labelling,
+                      slip=cfg.slip, seed=seed)
     gen = torch.Generator().manual_seed(seed)
     return run_episodes(env, episodes, lambda td: torch.randint(
         0, N_ACTIONS, (64, gridmap.n_agents), generator=gen), ("agents", "action"))
@@ -29,12 +31,13 @@ def fresh_team_traces(gridmap, episodes: int, seed: int):
 def test_global_rm_learnt_printed_and_projected(monkeypatch, capsys):
     monkeypatch.setattr(initial, "SHOW_COUNT_S", 0.0)  # print every state count
     gridmap = get_map("rendezvous")
-    init = initial.initial_rms(task_config("rendezvous", rm="global"), gridmap)
+    cfg = task_config("rendezvous", rm="global")
+    init = initial.initial_rms(cfg, gridmap)
     out = capsys.readouterr().out
     g = init.global_rm
     assert g is not None and "projection_error" not in init.info, init.notes
     # fits fresh team episodes: uA exactly where the team reached its goal
-    fresh = fresh_team_traces(gridmap, 300, seed=7)
+    fresh = fresh_team_traces(gridmap, cfg, 300, seed=7)
     assert fresh.goal, "no fresh team goal trace to check against"
     assert misfits(g, fresh) == ([], [])
     # each agent trains on the projection of that one RM
