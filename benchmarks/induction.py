@@ -307,7 +307,7 @@ def main(argv: list[str] | None = None) -> None:
             peer, peer_s = run_peer(python, traces, peer_timeout, args.repeat)
             log(f"[{case.name}] dfa-identify: {peer}")
             speedup = speed_up(ours["_seconds"] if ours["_ok"] else None, peer_s,
-                                peer_timeout if peer.startswith("timeout") else None)
+                               peer_timeout if peer.startswith("timeout") else None)
         rows.append([case.name, str(case.episodes), f"{len(traces.goal)}/{len(traces)}",
                      ours["tree"], ours["states"], ours["calls"], ours["per_call"],
                      ours["total"], ours["equivalent"], peer, speedup])
