@@ -14,6 +14,8 @@ from deeprm.recording import Recorder, recorded_times
 from deeprm.rm.io_json import to_dict
 from deeprm.rm.library import three_buttons_local
 from deeprm.scene import metric_values, rm_graph
+from tests import train_cli
+from tests.train_cli import train_here
 
 ROOT = Path(__file__).resolve().parents[1]
 FLAGS = ["yellow", "green", "red", "a2_on_red", "a3_on_red", "goal"]
@@ -129,11 +131,7 @@ def test_spawn_without_a_display_saves_the_file(tmp_path, monkeypatch):
 
 
 def train(*args: str, check: bool = True) -> subprocess.CompletedProcess:
-    proc = subprocess.run([sys.executable, str(ROOT / "train.py"), *args, "--no-progress"],
-                          cwd=ROOT, capture_output=True, text=True, timeout=600)
-    if check and proc.returncode != 0:
-        raise AssertionError(f"train.py failed ({proc.returncode}):\n{proc.stderr[-3000:]}")
-    return proc
+    return train_cli.train(*args, "--no-progress", check=check)
 
 
 TINY = ["--task", "rendezvous", "--rm", "learnt", "--steps", "400", "--eval-every", "200",
@@ -155,7 +153,7 @@ def test_training_run_records(tmp_path):
     assert times["episode/grid/rendezvous"] == {}
     assert replay([str(out)]) == 0 and (out / "replay.png").is_file()
     off = tmp_path / "off"
-    train(*TINY, "--out", str(off), "--rerun", "off")
+    assert train_here(*TINY, "--out", str(off), "--rerun", "off", "--no-progress") == 0
     assert not list(off.glob("*.rrd"))
 
 

@@ -13,18 +13,10 @@ from pathlib import Path
 import pytest
 
 from deeprm.rm import load
+from tests.train_cli import ROOT, train, train_here
 
-ROOT = Path(__file__).resolve().parents[1]
 SHORT = ["--steps", "1600", "--eval-every", "400", "--eval-episodes", "2",
          "--eval-max-steps", "40", "--learning-starts", "100", "--no-progress"]
-
-
-def train(*args: str, check: bool = True) -> subprocess.CompletedProcess:
-    proc = subprocess.run([sys.executable, str(ROOT / "train.py"), *args], cwd=ROOT,
-                          capture_output=True, text=True, timeout=600)
-    if check and proc.returncode != 0:
-        raise AssertionError(f"train.py failed ({proc.returncode}):\n{proc.stderr[-3000:]}")
-    return proc
 
 
 def rows(run: Path) -> list[dict]:
@@ -88,13 +80,14 @@ def test_the_last_line_sums_the_run_up(shared_learnt_run):
 
 
 def test_same_seed_same_metrics(learnt_run, tmp_path):
+    """The shared run came from a fresh interpreter; these two run in this one."""
     again = tmp_path / "b"
-    train("--task", "rendezvous", "--rm", "learnt", "--seed", "0", "--out", str(again), *SHORT,
-          "--eps-start", "0.9")
+    assert train_here("--task", "rendezvous", "--rm", "learnt", "--seed", "0", "--out",
+                      str(again), *SHORT, "--eps-start", "0.9") == 0
     assert (again / "metrics.jsonl").read_text() == (learnt_run / "metrics.jsonl").read_text()
     other = tmp_path / "c"
-    train("--task", "rendezvous", "--rm", "learnt", "--seed", "1", "--out", str(other), *SHORT,
-          "--eps-start", "0.9")
+    assert train_here("--task", "rendezvous", "--rm", "learnt", "--seed", "1", "--out",
+                      str(other), *SHORT, "--eps-start", "0.9") == 0
     assert (other / "metrics.jsonl").read_text() != (learnt_run / "metrics.jsonl").read_text()
 
 
@@ -102,8 +95,8 @@ def test_same_seed_same_metrics(learnt_run, tmp_path):
 def test_kill_and_resume_gives_the_same_result(tmp_path, agent):
     common = ["--task", "three-buttons", "--rm", "learnt", "--agent", agent, "--seed", "3",
               *SHORT, "--checkpoint-minutes", "0"]
-    whole = tmp_path / "whole"
-    train(*common, "--out", str(whole))
+    whole = tmp_path / "whole"  # in this process; the killed run and the resume in fresh ones
+    assert train_here(*common, "--out", str(whole)) == 0
     killed = tmp_path / "killed"
     proc = train(*common, "--out", str(killed), "--debug-kill-at", "1000", check=False)
     assert proc.returncode == -9  # SIGKILL, mid-run
@@ -136,15 +129,16 @@ def test_bad_input_fails_before_torch_loads(tmp_path):
     assert proc.stdout.split() == ["2", "False"], proc.stdout + proc.stderr
 
 
-def test_device_cuda_without_a_gpu_fails_cleanly(tmp_path):
+def test_device_cuda_without_a_gpu_fails_cleanly(tmp_path, capsys):
     import torch
 
     if torch.cuda.is_available():
         pytest.skip("a CUDA device is present")
     out = tmp_path / "x"
-    proc = train("--task", "rendezvous", "--device", "cuda", "--out", str(out), check=False)
-    assert proc.returncode == 2 and "--device cuda: no CUDA device" in proc.stderr
-    assert "Traceback" not in proc.stderr and not out.exists()
+    assert train_here("--task", "rendezvous", "--device", "cuda", "--out", str(out)) == 2
+    err = capsys.readouterr().err
+    assert "--device cuda: no CUDA device" in err and "Traceback" not in err
+    assert not out.exists()
 
 
 def test_existing_run_is_not_overwritten(learnt_run):

@@ -1,0 +1,31 @@
+"""train.py as the tests run it: in a fresh interpreter, as a user does (the CLI proper,
+kill -9, a resume after a crash), or in this one (``main(parse(argv))``, the same code from
+argv on, without the ~5 s a fresh interpreter spends importing torch, TensorDict, TorchRL and
+rerun before the first step)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def train(*args: str, check: bool = True) -> subprocess.CompletedProcess:
+    """``python train.py ARGS`` in a fresh interpreter; with ``check``, a failure raises with
+    the end of its stderr."""
+    proc = subprocess.run([sys.executable, str(ROOT / "train.py"), *args], cwd=ROOT,
+                          capture_output=True, text=True, timeout=600)
+    if check and proc.returncode != 0:
+        raise AssertionError(f"train.py failed ({proc.returncode}):\n{proc.stderr[-3000:]}")
+    return proc
+
+
+def train_here(*args: str) -> int:
+    """train.py's ``main(parse(ARGS))`` in this process; its exit code."""
+    if str(ROOT) not in sys.path:
+        sys.path.insert(0, str(ROOT))
+    import train as cli
+
+    return cli.main(cli.parse(list(args)))
