@@ -7,9 +7,9 @@
                                 [--no-suffix-pairs]
 
 Minimality costs a proof that one state fewer cannot fit the traces; near the true size
-that proof is where the time goes (README, Learning reward machines). This asks the same
-question, "is there an RM with n states?", on all of a case's examples at each given state
-count (default: the truth's size minus one) twice, with a timeout each:
+that proof is where the time goes (README, Induction benchmark; docs/induction-log.md).
+This asks the same question, "is there an RM with n states?", on all of a case's examples
+at each given state count (default: the truth's size minus one) twice, with a timeout each:
 
 * clingo: one solver on ``rm.lp`` (:class:`deeprm.induction.solver.Solver`, as LearnRM's
   solver on all examples, without optimisation), with clasp's own conflict count;

@@ -24,8 +24,8 @@ subtree is a range of cube numbers.
 * :func:`met`: the count has no RM once the two reports meet.
 
 Whole rows beat short beginnings even on one core: rand-10-s1's 9 states (no RM) took
-289,179 conflicts in rows of its 9 events against 420,789 in one search (README, Learning
-reward machines). Where a second core is free while a count's CaDiCaL works
+289,179 conflicts in rows of its 9 events against 420,789 in one search
+(docs/induction-log.md). Where a second core is free while a count's CaDiCaL works
 (``handover.settle``: none while the next count's head start runs), the helper runs
 beside it."""
 

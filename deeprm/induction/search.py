@@ -26,8 +26,8 @@ def solve_by_degree(solver, pool, n: int, k: int, rungs: list[tuple[int, int]],
     "unsatisfiable" under a bound counts only when the bound's assumptions are not in its
     core, so the answer is the CNF's own: minimality is untouched. Random RMs move on few
     of their events in each state (1-3 of 6-10), and CaDiCaL found the 10-state models
-    that it had not found in 150 s within seconds under a bound of 3 (README, Learning
-    reward machines). Deterministic: the rungs are conflict budgets.
+    that it had not found in 150 s within seconds under a bound of 3
+    (docs/induction-log.md). Deterministic: the rungs are conflict budgets.
 
     ``cubes`` (``induction.cubes.CubeTree``): the search without a bound goes through
     them in order (``induction.cubes.forward``, reporting to ``progress``), so that a
