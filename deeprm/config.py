@@ -29,6 +29,7 @@ class Config:
     agent: Literal["deep", "tabular"] = "deep"
     """deep: DQN with RM-state heads; tabular: exact Q-tables over (cell, u), small maps."""
     seed: int = 0
+    """Seeds torch, numpy, Python and every env: the same seed gives the same metrics."""
     steps: int = 100_000
     """Environment transitions per agent."""
     out: Path | None = None
@@ -36,6 +37,8 @@ class Config:
     resume: Path | None = None
     """Continue the killed run in this directory (its config.json wins)."""
     device: Literal["cpu", "cuda"] = "cpu"
+    """Where the envs, RMs, replay and Q-networks live (cuda: checked up front, one clear
+    error without a GPU)."""
 
     # environments
     labelling: Literal["physical", "gated"] = "physical"
@@ -46,24 +49,35 @@ class Config:
     max_steps: int = 1000
     """Episode cap T in the isolated envs (the original: 1000)."""
     sync_prob: float = 0.3
+    """Isolated envs: per step where a teammate's event is possible, the probability that
+    the simulated teammate makes it (shared propositions synchronise)."""
     slip: float = 0.02
+    """Probability that a move turns 90 degrees, left or right alike (the spec: 0.02)."""
 
     # deep Q-learning
     qnet: Literal["heads", "per-state"] = "per-state"
     """per-state: one small net per RM state, stacked (default: faster to team success in
     benchmarks/learning.py); heads: a shared torso with one linear head per RM state."""
     hidden: int = 64
+    """Width of the Q-networks' hidden layer."""
     embed: int = 32
+    """Size of the row and column embeddings of an agent's cell."""
     lr: float = 1e-3
+    """Adam's learning rate."""
     gamma: float = 0.9
+    """Discount factor, in (0, 1)."""
     batch_size: int = 128
+    """Replayed transitions per gradient step (each relabelled for every RM state)."""
     buffer_size: int = 100_000
+    """Replay capacity per agent, in transitions (labels kept, not RM states)."""
     learning_starts: int = 500
     """Transitions per agent before the first gradient step."""
     target_update: int = 100
     """Gradient steps between hard target-network updates."""
     eps_start: float = 1.0
+    """Epsilon-greedy exploration at the start of the schedule."""
     eps_end: float = 0.05
+    """Epsilon at the end of the schedule and after it."""
     eps_decay: int = 10_000
     """Transitions per agent over which epsilon decays linearly."""
     double: bool = False
@@ -91,6 +105,7 @@ class Config:
 
     # tabular QRM (the original's hyperparameters)
     alpha: float = 0.8
+    """Step size of the tabular Q-updates."""
     beta: float = 50.0
     """Boltzmann inverse temperature of the tabular agent's exploration."""
 
@@ -98,6 +113,7 @@ class Config:
     induction_timeout: float = 120.0
     """Seconds per inducer call before giving up at the current state count."""
     max_rm_states: int = 12
+    """Most RM states the inducer may try before it gives up on a call."""
     necessary_events: Literal["shared", "all", "off"] = "shared"
     """Treat events seen in every goal trace as necessary: each goal trace without one of
     them is an extra incomplete example (deeprm/induction/necessary.py; beyond the paper).
@@ -113,11 +129,15 @@ class Config:
     eval_every: int = 2_000
     """Transitions per agent between team evaluations."""
     eval_episodes: int = 10
+    """Team episodes per evaluation (greedy actions, the agents acting together)."""
     eval_max_steps: int = 1_000
+    """Step cap of an evaluation episode."""
     checkpoint_minutes: float = 5.0
     """Wall-clock minutes between checkpoints (taken at evaluation points; 0: every one)."""
     threads: int = 1
+    """torch CPU threads."""
     progress: bool = True
+    """A progress bar with steps/s, team success, steps to goal and RM sizes."""
     rerun: Literal["save", "spawn", "off"] = "save"
     """Rerun recording of metrics, RMs and evaluation episodes: save: <out>/recording.rrd;
     spawn: also stream it to a rerun viewer; off: none (deeprm/recording.py)."""

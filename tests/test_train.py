@@ -173,3 +173,19 @@ def test_a_run_directory_has_one_writer(learnt_run):
         assert proc.returncode == 2 and (learnt_run / "metrics.jsonl").exists()
     finally:
         held.close()
+
+
+def test_every_flag_has_its_help():
+    """Each Config field carries a docstring (tyro prints it in ``train.py --help``)."""
+    import ast
+    import inspect
+
+    from deeprm import config
+
+    body = next(n for n in ast.parse(inspect.getsource(config)).body
+                if isinstance(n, ast.ClassDef) and n.name == "Config").body
+    bare = [stmt.target.id for stmt, after in zip(body, body[1:] + [None], strict=True)
+            if isinstance(stmt, ast.AnnAssign)
+            and not (isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant)
+                     and isinstance(after.value.value, str))]
+    assert bare == []
