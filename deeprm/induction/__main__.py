@@ -28,7 +28,8 @@ def _parser() -> argparse.ArgumentParser:
                                 description=__doc__.split("\n")[0].split(": ", 1)[1])
     p.add_argument("traces", help="JSON Lines: {\"outcome\": \"goal\"|\"incomplete\", "
                                   "\"labels\": [[...], ...]} per line")
-    p.add_argument("--max-states", type=int, default=16, metavar="N")
+    p.add_argument("--max-states", type=int, default=16, metavar="N",
+                   help="most states to try before giving up, exit 1 (default: 16)")
     p.add_argument("--timeout", type=float, default=None, metavar="S",
                    help="seconds per state count (default: none)")
     p.add_argument("--noise", type=int, default=0, metavar="K",
@@ -36,8 +37,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--props", default=None,
                    help="fixed comma-separated proposition set (default: those in the file)")
     fmt = p.add_mutually_exclusive_group()
-    fmt.add_argument("--json", action="store_true")
-    fmt.add_argument("--dot", action="store_true")
+    fmt.add_argument("--json", action="store_true", help="print the RM in the RM JSON schema")
+    fmt.add_argument("--dot", action="store_true", help="print the RM as Graphviz DOT")
     return p
 
 
