@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from deeprm.rm import load
+from tests import train_cli
 from tests.train_cli import ROOT, train, train_here
 
 SHORT = ["--steps", "1600", "--eval-every", "400", "--eval-episodes", "2",
@@ -148,10 +149,9 @@ def test_existing_run_is_not_overwritten(learnt_run):
 
 
 def test_task_starts_from_its_preset():
-    sys.path.insert(0, str(ROOT))
-    import train as cli
     from deeprm.config import Config
 
+    cli = train_cli.cli()
     assert cli.parse(["--task", "three-buttons"]).necessary_events == "all"
     assert cli.parse(["--task=three-buttons", "--necessary-events", "off"]).necessary_events \
         == "off"

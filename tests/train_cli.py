@@ -22,10 +22,15 @@ def train(*args: str, check: bool = True) -> subprocess.CompletedProcess:
     return proc
 
 
-def train_here(*args: str) -> int:
-    """train.py's ``main(parse(ARGS))`` in this process; its exit code."""
+def cli():
+    """The ``train`` module (train.py at the repository root), imported in this process."""
     if str(ROOT) not in sys.path:
         sys.path.insert(0, str(ROOT))
-    import train as cli
+    import train
 
-    return cli.main(cli.parse(list(args)))
+    return train
+
+
+def train_here(*args: str) -> int:
+    """train.py's ``main(parse(ARGS))`` in this process; its exit code."""
+    return cli().main(cli().parse(list(args)))
