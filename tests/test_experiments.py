@@ -25,14 +25,15 @@ def summary(run_dir: Path) -> dict:
 
 
 def test_local_backend_runs_then_skips(tmp_path):
-    jobs = [Job("rendezvous", "provided", s, overrides=TINY) for s in (0, 1)]
+    short = {**TINY, "steps": 400}  # what is tested is the runner, not the training
+    jobs = [Job("rendezvous", "provided", s, overrides=short) for s in (0, 1)]
     lines: list[str] = []
     first = run_grid(jobs, tmp_path, "local", n_jobs=2, echo=lines.append)
     assert sorted(r.status for r in first) == ["trained", "trained"]
     dirs = [tmp_path / f"rendezvous-provided-deep-s{s}" for s in (0, 1)]
     assert {r.run_dir for r in first} == {str(d) for d in dirs}
     for d in dirs:
-        assert summary(d)["steps"] == 800
+        assert summary(d)["steps"] == 400
     assert len(lines) == 3 and lines[-1].startswith("2 runs") and "2 trained" in lines[-1]
     mtimes = {d: (d / "metrics.jsonl").stat().st_mtime_ns for d in dirs}
     again = run_grid(jobs, tmp_path, "local", n_jobs=2, echo=lambda s: None)
@@ -41,7 +42,7 @@ def test_local_backend_runs_then_skips(tmp_path):
     # another budget for a finished run: kept, with a note saying so
     other = run_grid([Job("rendezvous", "provided", 0, overrides={**TINY, "steps": 1200})],
                      tmp_path, echo=lambda s: None)
-    assert other[0].status == "skipped" and "steps=800" in other[0].note
+    assert other[0].status == "skipped" and "steps=400" in other[0].note
 
 
 @pytest.mark.slow  # a SIGKILLed subprocess run, then resumed (train.py's own test is fast)

@@ -186,6 +186,7 @@ def test_noise_mode_tolerates_flipped_labels():
         assert "contradicting examples" in str(e)
 
 
+@pytest.mark.slow  # ~11 s: clingo minimises an 8-state RM's edges on multi-event labels
 def test_global_rm_then_projection():
     team = rm_walk_traces(RV_GLOBAL, 1500, seed=7, length=(5, 50))
     local_props = [local_propositions("rendezvous", 2, i) for i in range(2)]

@@ -192,7 +192,8 @@ def spy(monkeypatch, name: str) -> list:
     return calls
 
 
-@pytest.mark.parametrize("full_solver", ["cadical", "clingo"])
+@pytest.mark.parametrize("full_solver", [  # clingo, not the default here: ~9 s
+    "cadical", pytest.param("clingo", marks=pytest.mark.slow)])
 def test_every_count_handed_over_learns_the_minimal_rm(full_solver, monkeypatch):
     # slice_conflicts=1: every count not settled without a conflict on the subset is
     # handed over to the solver on all examples

@@ -18,6 +18,9 @@ from tests.train_cli import ROOT, train, train_here
 
 SHORT = ["--steps", "1600", "--eval-every", "400", "--eval-episodes", "2",
          "--eval-max-steps", "40", "--learning-starts", "100", "--no-progress"]
+# the shared run's flags (its agent 1 relearns its RM at step 1040)
+LEARNT_RUN = ["--task", "rendezvous", "--rm", "learnt", "--seed", "0", *SHORT,
+              "--eps-start", "0.9"]
 
 
 def rows(run: Path) -> list[dict]:
@@ -35,8 +38,7 @@ def shared_learnt_run(tmp_path_factory) -> Path:
         fcntl.flock(held, fcntl.LOCK_EX)
         if not (out / "summary.json").exists():  # none yet, or a worker's failed attempt
             shutil.rmtree(out, ignore_errors=True)
-            proc = train("--task", "rendezvous", "--rm", "learnt", "--seed", "0", "--out",
-                         str(out), *SHORT, "--eps-start", "0.9")
+            proc = train(*LEARNT_RUN, "--out", str(out))
             (root / "learnt-run.stdout").write_text(proc.stdout)
     return out
 
@@ -83,8 +85,7 @@ def test_the_last_line_sums_the_run_up(shared_learnt_run):
 def test_same_seed_same_metrics(learnt_run, tmp_path):
     """The shared run came from a fresh interpreter; these two run in this one."""
     again = tmp_path / "b"
-    assert train_here("--task", "rendezvous", "--rm", "learnt", "--seed", "0", "--out",
-                      str(again), *SHORT, "--eps-start", "0.9") == 0
+    assert train_here(*LEARNT_RUN, "--out", str(again)) == 0
     assert (again / "metrics.jsonl").read_text() == (learnt_run / "metrics.jsonl").read_text()
     other = tmp_path / "c"
     assert train_here("--task", "rendezvous", "--rm", "learnt", "--seed", "1", "--out",
@@ -93,15 +94,24 @@ def test_same_seed_same_metrics(learnt_run, tmp_path):
 
 
 @pytest.mark.parametrize("agent", ["deep", pytest.param("tabular", marks=pytest.mark.slow)])
-def test_kill_and_resume_gives_the_same_result(tmp_path, agent):
-    common = ["--task", "three-buttons", "--rm", "learnt", "--agent", agent, "--seed", "3",
-              *SHORT, "--checkpoint-minutes", "0"]
-    whole = tmp_path / "whole"  # in this process; the killed run and the resume in fresh ones
-    assert train_here(*common, "--out", str(whole)) == 0
+def test_kill_and_resume_gives_the_same_result(request, tmp_path, agent):
+    """SIGKILLed at step 1200, just after a checkpoint that holds a relearnt RM, then
+    resumed: the metrics of the run never killed (for the deep agent the shared run, from a
+    fresh interpreter; the tabular one's in this process). The killed run and the resume
+    each run in a fresh interpreter."""
+    common = [*LEARNT_RUN, "--agent", agent]
+    if agent == "deep":
+        whole = request.getfixturevalue("shared_learnt_run")
+    else:
+        whole = tmp_path / "whole"
+        assert train_here(*common, "--out", str(whole)) == 0
     killed = tmp_path / "killed"
-    proc = train(*common, "--out", str(killed), "--debug-kill-at", "1000", check=False)
+    proc = train(*common, "--checkpoint-minutes", "0", "--out", str(killed),
+                 "--debug-kill-at", "1000", check=False)
     assert proc.returncode == -9  # SIGKILL, mid-run
     assert [r["step"] for r in rows(killed)] == [400, 800, 1200]
+    relearnt = [int(p.stem.split("step")[1]) for p in (killed / "rms").glob("agent*/rm1-*.json")]
+    assert relearnt and min(relearnt) < 1200  # the checkpoint holds a relearnt RM
     train("--resume", str(killed), "--no-progress")
     assert (killed / "metrics.jsonl").read_text() == (whole / "metrics.jsonl").read_text()
 
