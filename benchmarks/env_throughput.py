@@ -16,6 +16,7 @@ import argparse
 import random
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import torch
@@ -23,15 +24,17 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from python_loop import OriginalStyleThreeButtons, PythonThreeButtons  # noqa: E402
 
-from deeprm.envs.dynamics import make_dynamics  # noqa: E402
+from deeprm.envs.dynamics import Dynamics, make_dynamics  # noqa: E402
 from deeprm.envs.isolated_env import IsolatedGridEnv  # noqa: E402
+from deeprm.envs.layout import GridMap  # noqa: E402
 from deeprm.envs.named import get_map  # noqa: E402
 from deeprm.envs.team_env import TeamGridEnv  # noqa: E402
 
 BATCHES = (1, 64, 4096, 16384)
 
 
-def _rate(fn, agent_steps_per_call: int, seconds: float, trials: int = 5) -> float:
+def _rate(fn: Callable[[], None], agent_steps_per_call: int, seconds: float,
+          trials: int = 5) -> float:
     """Best of ``trials`` timings of ``seconds / trials`` each (noise only ever slows down)."""
     fn()  # warm-up
     best = 0.0
@@ -45,12 +48,12 @@ def _rate(fn, agent_steps_per_call: int, seconds: float, trials: int = 5) -> flo
     return best
 
 
-def _actions(shape, k=16):
+def _actions(shape: tuple[int, ...], k: int = 16) -> list[torch.Tensor]:
     g = torch.Generator().manual_seed(0)
     return [torch.randint(0, 5, shape, generator=g) for _ in range(k)]
 
 
-def bench_isolated(m, b, seconds):
+def bench_isolated(m: GridMap, b: int, seconds: float) -> dict[str, float]:
     env = IsolatedGridEnv(m, 1, b, seed=0)
     acts = _actions((b,))
     state = {"td": env.reset(), "i": 0}
@@ -80,7 +83,7 @@ def bench_isolated(m, b, seconds):
             (("torchrl", torchrl_step), ("bare", bare_step), ("reference", ref_step))}
 
 
-def bench_team(m, b, seconds):
+def bench_team(m: GridMap, b: int, seconds: float) -> dict[str, float]:
     env = TeamGridEnv(m, b, seed=0)
     acts = _actions((b, 3))
     state = {"td": env.reset(), "i": 0}
@@ -96,7 +99,7 @@ def bench_team(m, b, seconds):
         st = {"i": 0}
         st["c"], st["f"] = dyn.initial(b)
 
-        def step(dyn=dyn, st=st):
+        def step(dyn: Dynamics = dyn, st: dict = st) -> None:
             u = torch.rand(b, 3, generator=env.rng)
             o = dyn.step(st["c"], st["f"], acts[st["i"] % 16], u, env._no_coin)
             st["c"], st["f"], st["i"] = o.cells, o.flags, st["i"] + 1
@@ -105,7 +108,7 @@ def bench_team(m, b, seconds):
     return out
 
 
-def self_check(m) -> None:
+def self_check(m: GridMap) -> None:
     """The Python loops must produce the spec's scripted trace, like the torch dynamics."""
     from deeprm.envs.play import SCRIPTS, load_actions
 
@@ -118,7 +121,7 @@ def self_check(m) -> None:
         assert events == want, f"{cls.__name__} disagrees with the spec: {events}"
 
 
-def bench_python_loop(cls, m, seconds):
+def bench_python_loop(cls: type[PythonThreeButtons], m: GridMap, seconds: float) -> float:
     env, rng = cls(m, seed=0), random.Random(0)
 
     def step():

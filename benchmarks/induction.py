@@ -69,7 +69,7 @@ from induction_peer import REPEAT_BELOW, log, peer_python, run_peer, secs, speed
 from deeprm.induction.cubes import CUBE_EVENTS
 from deeprm.induction.inducer import Inducer
 from deeprm.induction.options import CLASP_CONFIGURATIONS, FULL_SOLVERS, SYMMETRY
-from deeprm.induction.result import OUTCOMES
+from deeprm.induction.result import OUTCOMES, CallStats
 from deeprm.induction.traces import TraceSet, strip_empty
 from deeprm.rm import RewardMachine, equivalent
 from deeprm.training.rundir import write_atomic
@@ -113,7 +113,7 @@ def learn(inducer: Inducer, budget: float, name: str | None = None
     """LearnRM with ``budget`` seconds for the whole case (``Inducer.learn(budget=...)``):
     ``(rm, status, calls, tree nodes)``. With ``name``, each state count that took a
     second or more goes to stderr as it is settled."""
-    def settled(c) -> None:
+    def settled(c: CallStats) -> None:
         if name is not None and c.seconds >= 1:
             mark = f" [{_mark(c)}]" if _mark(c) else ""
             log(f"[{name}] {c.n_states} states: {OUTCOMES[c.sat]} in {secs(c.seconds)} s{mark}")

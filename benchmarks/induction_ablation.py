@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Callable
 
 from deeprm.envs.named import get_map
 from deeprm.induction.collect import collect_isolated
 from deeprm.induction.inducer import Inducer
+from deeprm.induction.result import InductionResult
 from deeprm.induction.synthetic import rm_walk_traces
 from deeprm.induction.traces import TraceSet, strip_empty
 from deeprm.induction.tree import PrefixTree, build_tree
@@ -37,13 +39,13 @@ def compression(ts: TraceSet) -> tuple[int, int, int, int]:
 TIMEOUT = 120.0  # seconds per state count; a timed-out cell prints as ">T"
 
 
-def timed(fn) -> tuple[float, object]:
+def timed(fn: Callable[[], object]) -> tuple[float, object]:
     t0 = time.perf_counter()
     out = fn()
     return time.perf_counter() - t0, out
 
 
-def cell(seconds: float, result) -> str:
+def cell(seconds: float, result: InductionResult) -> str:
     return f"{seconds:.2f}s" if result.status == "ok" else f">{TIMEOUT:.0f}s/state"
 
 
@@ -79,7 +81,7 @@ def main() -> None:
         items = list(ts)
         batches = [items[i::10] for i in range(10)]
 
-        def run(fresh: bool, ts=ts, batches=batches) -> Inducer:
+        def run(fresh: bool, ts: TraceSet = ts, batches: list[list] = batches) -> Inducer:
             inducer, seen = Inducer(ts.observed), TraceSet()
             for batch in batches:
                 for outcome, trace in batch:

@@ -96,7 +96,7 @@ def table(out: Path, tasks: list[str], modes: list[str], seeds: list[int], agent
              "steps to goal (optimum) | inducer calls / s | train steps/s |",
              "|---|---|---|---|---|---|---|---|"]
 
-    def f(x, fmt):
+    def f(x: float | None, fmt: str) -> str:
         return "-" if x is None else format(x, fmt)
 
     for task in tasks:

@@ -41,7 +41,7 @@ class AreaOneHot(nn.Module):
                                  nn.Linear(hidden, n_states * n_actions))
         self.cells = h * w
 
-    def forward(self, obs):
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
         x = nn.functional.one_hot(obs[:, 0] * self.w + obs[:, 1], self.cells).float()
         return self.out(self.inp(x)).unflatten(-1, (self.n, self.a))
 

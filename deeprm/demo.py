@@ -11,6 +11,8 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Iterable
+from typing import TYPE_CHECKING
 
 import torch
 
@@ -23,14 +25,21 @@ from deeprm.envs.team_env import TeamGridEnv
 from deeprm.rm import bits_to_label, task_rms
 from deeprm.tasks import local_propositions
 
+if TYPE_CHECKING:
+    from tensordict import TensorDictBase
+
+    from deeprm.envs.layout import GridMap
+    from deeprm.rm import RewardMachine
+
 SCRIPT = SCRIPTS / "three-buttons-17.actions"
 
 
-def _fmt(label) -> str:
+def _fmt(label: Iterable[str]) -> str:
     return "{" + ", ".join(sorted(label)) + "}"
 
 
-def scripted_episode(m, global_rm, local_rms) -> None:
+def scripted_episode(m: GridMap, global_rm: RewardMachine,
+                     local_rms: list[RewardMachine]) -> None:
     steps = play(m, load_actions(SCRIPT, 3), slip=0.0)
     u, us = global_rm.u0, [rm.u0 for rm in local_rms]
     print(f"{'t':>3}  {'A1':>7} {'A2':>7} {'A3':>7}  {'label':<10} global  local RMs (A1 A2 A3)")
@@ -45,7 +54,8 @@ def scripted_episode(m, global_rm, local_rms) -> None:
           f"({'final' if u == global_rm.uA else 'not final'})\n")
 
 
-def random_episode(env, rm, seed: int, steps: int, sequential: bool):
+def random_episode(env: IsolatedGridEnv | TeamGridEnv, rm: RewardMachine, seed: int,
+                   steps: int, sequential: bool) -> tuple[TensorDictBase, str]:
     """A random-action episode of ``env``; its events, each with the RM state it leads to."""
     env.set_seed(seed)
     torch.manual_seed(seed)
@@ -59,13 +69,13 @@ def random_episode(env, rm, seed: int, steps: int, sequential: bool):
     return roll, "  " + ("\n  ".join(events) if events else "(no event)")
 
 
-def random_team_episode(m, global_rm, seed: int, steps: int) -> None:
+def random_team_episode(m: GridMap, global_rm: RewardMachine, seed: int, steps: int) -> None:
     roll, events = random_episode(TeamGridEnv(m, 1), global_rm, seed, steps, sequential=True)
     print(f"random team episode ({roll.shape[-1]} steps, slip 0.02, seed {seed}; random walks "
           f"rarely get far):\n{events}\n")
 
 
-def isolated_episode(m, local_rm, seed: int, steps: int) -> None:
+def isolated_episode(m: GridMap, local_rm: RewardMachine, seed: int, steps: int) -> None:
     env = IsolatedGridEnv(m, 1, 1)
     roll, events = random_episode(env, local_rm, seed, steps, sequential=False)
     done = bool(roll["next", "subtask_done"][0, -1])

@@ -21,6 +21,7 @@ import json
 import sys
 
 from deeprm.envs.dynamics import LABELLINGS
+from deeprm.envs.layout import GridMap
 from deeprm.envs.named import get_map, map_names
 from deeprm.envs.oracle import Unsolvable, optimal_steps
 from deeprm.envs.play import load_actions, play
@@ -68,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _play(m, args) -> int:
+def _play(m: GridMap, args: argparse.Namespace) -> int:
     agent = None
     if args.isolated is not None:
         if not 1 <= args.isolated <= m.n_agents:

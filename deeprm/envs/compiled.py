@@ -30,7 +30,7 @@ def _slip_reps(slip: float) -> torch.Tensor:
     return torch.tensor([0.0, 1.0 - 0.75 * slip, 1.0 - 0.25 * slip])
 
 
-def slip_bounds(slip: float, device=None) -> torch.Tensor:
+def slip_bounds(slip: float, device: torch.device | str | None = None) -> torch.Tensor:
     """Class boundaries of the slip uniform, for :func:`slip_class`."""
     return torch.tensor([1.0 - slip, 1.0 - slip / 2], device=device)
 
@@ -42,11 +42,11 @@ def slip_class(u_slip: torch.Tensor, bounds: torch.Tensor) -> torch.Tensor:
     return torch.bucketize(u_slip.contiguous(), bounds, right=True)
 
 
-def _flag_weights(n_flags: int, device) -> torch.Tensor:
+def _flag_weights(n_flags: int, device: torch.device | str | None) -> torch.Tensor:
     return 1 << torch.arange(n_flags, device=device)
 
 
-def _bits_table(n_flags: int, device) -> torch.Tensor:
+def _bits_table(n_flags: int, device: torch.device | str | None) -> torch.Tensor:
     """``[2**F, F]`` bool: the flags of each flag-bit pattern."""
     ints = torch.arange(1 << n_flags, device=device)
     return (ints[:, None] >> torch.arange(n_flags, device=device)) & 1 == 1
@@ -93,7 +93,8 @@ class CompiledIsolated:
     def initial(self, batch: int) -> torch.Tensor:
         return self.encode(*self.dyn.initial(batch))
 
-    def step(self, s, actions, u_slip, u_coin) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def step(self, s: torch.Tensor, actions: torch.Tensor, u_slip: torch.Tensor,
+             u_coin: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """``s [B]``, ``actions [B]``, uniforms ``[B]`` -> ``(s', label, done)``."""
         kc = torch.add(u_coin < self.sync_prob, slip_class(u_slip, self._bounds), alpha=2)
         # idx = ((s * 5 + a) * 3 + k) * 2 + c, with fused multiply-adds
@@ -174,10 +175,11 @@ class FastTeam:
         self._ev_label, self._ev_done = out.label, out.done
         self._ev_flags = out.flags
 
-    def initial(self, batch: int):
+    def initial(self, batch: int) -> tuple[torch.Tensor, torch.Tensor]:
         return self.dyn.initial(batch)
 
-    def step(self, cells, flags, actions, u_slip, u_coin) -> StepOut:
+    def step(self, cells: torch.Tensor, flags: torch.Tensor, actions: torch.Tensor,
+             u_slip: torch.Tensor, u_coin: torch.Tensor) -> StepOut:
         k = slip_class(u_slip, self._bounds)
         # idx = agent offset + (cell * 5 + a) * 3 + k, with fused multiply-adds
         idx = torch.add(torch.add(k, actions, alpha=3), cells, alpha=3 * N_ACTIONS)

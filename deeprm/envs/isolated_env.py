@@ -54,7 +54,8 @@ class IsolatedGridEnv(GridEnvBase):
         """State index ``[B]`` -> agent cell ``[B, 1]`` and progress flags ``[B, F]``."""
         return self.compiled.decode(state)
 
-    def _out(self, state, step_count, label, terminated, cf_label=None) -> dict:
+    def _out(self, state: torch.Tensor, step_count: torch.Tensor, label: torch.Tensor,
+             terminated: torch.Tensor, cf_label: torch.Tensor | None = None) -> dict:
         return {
             "observation": self._obs_of_state.index_select(0, state),
             "state": state, "step_count": step_count, "label": label,

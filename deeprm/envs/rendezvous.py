@@ -40,7 +40,8 @@ class _Base:
         self.device = torch.device(device)
         self.w = self.grid.cell(m.rendezvous)
 
-    def _move(self, cells, actions, u_slip):
+    def _move(self, cells: torch.Tensor, actions: torch.Tensor,
+              u_slip: torch.Tensor) -> torch.Tensor:
         return self.grid.move[cells, slip_actions(actions, u_slip, self.slip)]
 
 
@@ -70,7 +71,8 @@ class Team(_Base):
         flags = torch.zeros(batch, 2 * n + 1, dtype=torch.bool, device=self.device)
         return cells, flags
 
-    def step(self, cells, flags, actions, u_slip, u_coin) -> StepOut:
+    def step(self, cells: torch.Tensor, flags: torch.Tensor, actions: torch.Tensor,
+             u_slip: torch.Tensor, u_coin: torch.Tensor) -> StepOut:
         del u_coin  # no simulated teammates in the team env
         return self.events(flags, self._move(cells, actions, u_slip))
 
@@ -95,7 +97,8 @@ class Team(_Base):
         new_flags = torch.cat([(reg | r_i) & ~l_i, (met | r)[:, None], new_reached], -1)
         return StepOut(new, new_flags, label, new_reached.all(-1))
 
-    def _label(self, r_i, l_i, r, g_i) -> torch.Tensor:
+    def _label(self, r_i: torch.Tensor, l_i: torch.Tensor, r: torch.Tensor,
+               g_i: torch.Tensor) -> torch.Tensor:
         """The team bitmask of ``[B, N]`` events ``r_i``, ``l_i``, ``g_i`` and ``[B]`` ``r``."""
         return (
             (r_i.long() * self._w_r).sum(-1)
@@ -131,7 +134,8 @@ class Isolated(_Base):
         cells = torch.full((batch, 1), self._start, dtype=torch.long, device=self.device)
         return cells, torch.zeros(batch, 3, dtype=torch.bool, device=self.device)
 
-    def step(self, cells, flags, actions, u_slip, u_coin) -> StepOut:
+    def step(self, cells: torch.Tensor, flags: torch.Tensor, actions: torch.Tensor,
+             u_slip: torch.Tensor, u_coin: torch.Tensor) -> StepOut:
         new = self._move(cells, actions, u_slip)
         reg, met, reached = flags.unbind(-1)
         on_w = new[:, 0] == self.w
@@ -184,7 +188,8 @@ class PhysicalIsolated(Isolated):
         flags[:, 0], flags[:, 2] = cells[:, 0] == self.w, cells[:, 0] == self.goal
         return cells, flags
 
-    def step(self, cells, flags, actions, u_slip, u_coin) -> StepOut:
+    def step(self, cells: torch.Tensor, flags: torch.Tensor, actions: torch.Tensor,
+             u_slip: torch.Tensor, u_coin: torch.Tensor) -> StepOut:
         new = self._move(cells, actions, u_slip)
         on_w, met, on_goal = flags.unbind(-1)
         now_w, now_goal = new[:, 0] == self.w, new[:, 0] == self.goal

@@ -47,7 +47,8 @@ class TeamGridEnv(GridEnvBase):
         self._set_done_spec()
         self._no_coin = torch.ones(b[0], device=dev)
 
-    def _out(self, cells, flags, step_count, label, terminated) -> dict:
+    def _out(self, cells: torch.Tensor, flags: torch.Tensor, step_count: torch.Tensor,
+             label: torch.Tensor, terminated: torch.Tensor) -> dict:
         flat = cells.reshape(-1)
         agents = TensorDict._new_unsafe(
             {"observation": self._obs_of_cell.index_select(0, flat).view(*cells.shape, -1)},

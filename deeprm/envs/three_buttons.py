@@ -54,7 +54,8 @@ class _Base:
             [self.grid.cell_mask(m.doors.get(door_of.get(i, ""), frozenset())) for i in range(3)]
         )
 
-    def _move(self, cells, actions, u_slip, door_open):
+    def _move(self, cells: torch.Tensor, actions: torch.Tensor, u_slip: torch.Tensor,
+              door_open: torch.Tensor) -> torch.Tensor:
         cand = self.grid.move[cells, slip_actions(actions, u_slip, self.slip)]
         return apply_doors(cells, cand, self._door_tiles[self._movers], door_open)
 
@@ -76,7 +77,8 @@ class Team(_Base):
         cells = self._starts.expand(batch, 3).clone()
         return cells, torch.zeros(batch, len(_TEAM_FLAGS), dtype=torch.bool, device=self.device)
 
-    def step(self, cells, flags, actions, u_slip, u_coin) -> StepOut:
+    def step(self, cells: torch.Tensor, flags: torch.Tensor, actions: torch.Tensor,
+             u_slip: torch.Tensor, u_coin: torch.Tensor) -> StepOut:
         del u_coin  # no simulated teammates in the team env
         door_open = flags[:, [RED, YELLOW, GREEN]]  # A1 behind red, A2 yellow, A3 green
         return self.events(flags, self._move(cells, actions, u_slip, door_open))
@@ -138,7 +140,8 @@ class Isolated(_Base):
         flags = torch.zeros(batch, len(self.flag_names), dtype=torch.bool, device=self.device)
         return cells, flags
 
-    def step(self, cells, flags, actions, u_slip, u_coin) -> StepOut:
+    def step(self, cells: torch.Tensor, flags: torch.Tensor, actions: torch.Tensor,
+             u_slip: torch.Tensor, u_coin: torch.Tensor) -> StepOut:
         coin = u_coin < self.sync_prob
         if self.agent == 0:  # A1: by, then simulated br, then g behind the red door
             y, rd, gl = flags.unbind(-1)
@@ -234,7 +237,8 @@ class PhysicalIsolated(Isolated):
             flags[:, col] = cells[:, 0] == cell
         return cells, flags
 
-    def step(self, cells, flags, actions, u_slip, u_coin) -> StepOut:
+    def step(self, cells: torch.Tensor, flags: torch.Tensor, actions: torch.Tensor,
+             u_slip: torch.Tensor, u_coin: torch.Tensor) -> StepOut:
         coin = u_coin < self.sync_prob
         if self.agent == 0:  # A1: by on yellow, simulated br after yellow, g on G
             y, rd, on_g, on_y = flags.unbind(-1)

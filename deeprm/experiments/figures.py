@@ -16,10 +16,14 @@ import subprocess
 from collections import deque
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from deeprm.experiments.report import read_jsonl
+
+if TYPE_CHECKING:
+    from deeprm.rm import RewardMachine
 
 COLOURS = {"provided": "#2ca02c", "learnt": "#e7298a", "none": "#e6ab02", "global": "grey"}
 LABELS = {"provided": "provided RMs", "learnt": "learnt RMs", "none": "no RMs",
@@ -112,7 +116,7 @@ def plot_task(curves: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]], titl
     return drawn
 
 
-def layers(rm) -> dict[str, tuple[int, int]]:
+def layers(rm: RewardMachine) -> dict[str, tuple[int, int]]:
     """``state -> (BFS depth from u0, position in its layer)``; unreachable states last."""
     depth, queue = {rm.u0: 0}, deque([rm.u0])
     while queue:
@@ -132,7 +136,7 @@ def layers(rm) -> dict[str, tuple[int, int]]:
     return pos
 
 
-def draw_rm(rm, path: Path, title: str) -> None:
+def draw_rm(rm: RewardMachine, path: Path, title: str) -> None:
     """The RM with matplotlib: layers by BFS depth, uA a double circle, formulas on edges."""
     import matplotlib
 
@@ -186,7 +190,8 @@ def final_rm_path(run_dir: Path, agent: int) -> Path | None:
     return max(files, key=lambda p: int(p.stem[2:].split("-")[0]))
 
 
-def write_rm_pair(learnt: Path | None, paper_rm, stem: str, folder: Path) -> list[Path]:
+def write_rm_pair(learnt: Path | None, paper_rm: RewardMachine, stem: str, folder: Path
+                  ) -> list[Path]:
     """DOT (and PNG: Graphviz if installed, else matplotlib) of one agent's learnt final RM
     and of the paper's RM, as ``{stem}-learnt.*`` and ``{stem}-paper.*``."""
     from deeprm.rm import load, to_dot

@@ -18,7 +18,7 @@ import threading
 from deeprm.induction.inducer import Inducer
 from deeprm.induction.result import count_line, progress_line
 from deeprm.induction.traces import TraceError, TraceSet, misfits
-from deeprm.rm import RMError, to_dot, to_json, to_text
+from deeprm.rm import RewardMachine, RMError, to_dot, to_json, to_text
 
 HEARTBEAT = 10.0  # seconds between progress lines while a state count is at work
 
@@ -89,7 +89,7 @@ def _learn(inducer: Inducer, traces: TraceSet):
         ticker.join()
 
 
-def _given_up(rm, traces: TraceSet, show: int = 5) -> None:
+def _given_up(rm: RewardMachine, traces: TraceSet, show: int = 5) -> None:
     """On stderr: the goal traces ``rm`` does not accept and the incomplete ones it does."""
     for outcome, wrong in zip(("goal", "incomplete"), misfits(rm, traces), strict=True):
         for t in wrong[:show]:

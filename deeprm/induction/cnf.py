@@ -19,7 +19,8 @@ PAIRS_PER_NODE = 12
 
 def encode(parent: list[int], via: list[int], accept: set[int], k: int, n: int,
            symmetry: str = "bfs", node_states: str = "at-least-one",
-           suffix_pairs: bool = True, shared: bool = True, unread_stay: bool = True):
+           suffix_pairs: bool = True, shared: bool = True, unread_stay: bool = True
+           ) -> tuple[list[list[int]], IDPool]:
     """The CNF (a list of clauses) and its variable pool for ``n`` states; ``node_states``:
     at least one ``x(v, u)`` per node (the default) or exactly one (module docstring);
     ``suffix_pairs`` (the default): no state holds both nodes of a :func:`pairs_of` pair,
@@ -160,7 +161,8 @@ def pairs_of(parent: list[int], via: list[int], accept: set[int],
     return pairs
 
 
-def bfs_order(pool, d, k: int, n: int) -> list[list[int]]:
+def bfs_order(pool: IDPool, d: Callable[[int, int, int], int], k: int, n: int
+              ) -> list[list[int]]:
     """rm.lp's ``firstuse = 0`` over the non-final states 1 .. n-2."""
     inner = range(n - 1)
     clauses = []
@@ -197,7 +199,8 @@ def bfs_order(pool, d, k: int, n: int) -> list[list[int]]:
     return clauses
 
 
-def first_use_order(pool, x, order: list[int], n: int) -> list[list[int]]:
+def first_use_order(pool: IDPool, x: Callable[[int, int], int], order: list[int], n: int
+                    ) -> list[list[int]]:
     """rm.lp's ``firstuse = 1``: a node of ``order`` may be in u > 1 only if an earlier one
     is in u - 1."""
     clauses = []

@@ -33,6 +33,11 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from functools import lru_cache
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from pysat.formula import IDPool
+    from pysat.solvers import Solver
 
 CUBE_EVENTS = 12  # u0's first events whose targets split a count's search (its whole row
 # in every case of benchmarks/induction.py: 6-10 events)
@@ -45,7 +50,7 @@ class CubeTree:
     A beginning is ``(a, new, entered)``: ``a`` events decided, ``new`` the next state not
     reached yet, ``entered`` whether u0 enters uA on one of them."""
 
-    def __init__(self, pool, n: int, k: int, events: int = CUBE_EVENTS) -> None:
+    def __init__(self, pool: IDPool, n: int, k: int, events: int = CUBE_EVENTS) -> None:
         self.pool, self.final, self.depth = pool, n - 1, min(events, k)
         self.count = lru_cache(maxsize=None)(self._count)
         self.total = self.count(0, 1, False)
@@ -96,7 +101,7 @@ class CubeTree:
         return lo
 
 
-def _walk(solver, tree: CubeTree, reverse: bool,
+def _walk(solver: Solver, tree: CubeTree, reverse: bool,
           refuted: Callable[[int, int], None]) -> bool:
     """Depth first through ``tree`` (from the right with ``reverse``); ``refuted(lo, hi)``
     after each subtree refuted (its cubes ``lo .. hi - 1``). True at a model (left in the
@@ -133,7 +138,7 @@ def _walk(solver, tree: CubeTree, reverse: bool,
     return False
 
 
-def forward(solver, tree: CubeTree, progress: Callable[[dict], None] | None = None) -> bool:
+def forward(solver: Solver, tree: CubeTree, progress: Callable[[dict], None] | None = None) -> bool:
     """Walk ``tree`` left to right in ``solver`` (python-sat; module docstring); True at the
     first model (left in the solver), False once every cube is refuted.
     ``progress({"refuted_below": i})`` as it starts (``i = 0``, with ``"cubes"``: their
@@ -143,7 +148,7 @@ def forward(solver, tree: CubeTree, progress: Callable[[dict], None] | None = No
     return _walk(solver, tree, False, lambda lo, hi: report({"refuted_below": hi}))
 
 
-def backward(solver, tree: CubeTree, progress: Callable[[dict], None] | None = None
+def backward(solver: Solver, tree: CubeTree, progress: Callable[[dict], None] | None = None
              ) -> int | None:
     """Walk ``tree`` from the right in ``solver``; returns the number of the cube of the
     first model found, or None once every cube is refuted. ``progress({"refuted_from":

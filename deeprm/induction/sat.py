@@ -91,12 +91,16 @@ import sys
 import time
 from collections import Counter
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from deeprm.induction.cnf import encode
 from deeprm.induction.cubes import CubeTree, backward
 from deeprm.induction.pending import Pending
 from deeprm.induction.search import fewest_edges, solve_by_degree
 from deeprm.induction.tree import PrefixTree
+
+if TYPE_CHECKING:
+    from pysat.formula import IDPool
 
 __all__ = ["Pending", "decide", "event_problem", "help_refute", "single_events", "solve",
            "start", "with_order"]
@@ -191,7 +195,7 @@ def _encode(data: dict):
                   data.get("unread_stay", True))
 
 
-def _cubes(data: dict, pool) -> CubeTree | None:
+def _cubes(data: dict, pool: IDPool) -> CubeTree | None:
     events = data.get("cube_events", 0)
     if not events or data.get("symmetry", "bfs") != "bfs":
         return None

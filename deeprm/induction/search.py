@@ -4,16 +4,21 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from pysat.card import ITotalizer
 
 from deeprm.induction.cubes import CubeTree, forward
 
+if TYPE_CHECKING:
+    from pysat.formula import IDPool
+    from pysat.solvers import Solver
+
 # solve_by_degree's default rungs: (at most K moving events per state, conflicts)
 DEGREE_RUNGS = ((2, 10_000), (3, 50_000), (4, 50_000))
 
 
-def solve_by_degree(solver, pool, n: int, k: int, rungs: list[tuple[int, int]],
+def solve_by_degree(solver: Solver, pool: IDPool, n: int, k: int, rungs: list[tuple[int, int]],
                     cubes: CubeTree | None = None,
                     progress: Callable[[dict], None] | None = None
                     ) -> tuple[bool, int | None]:
@@ -61,7 +66,7 @@ def solve_by_degree(solver, pool, n: int, k: int, rungs: list[tuple[int, int]],
     return bool(solver.solve()), None
 
 
-def fewest_edges(solver, pool, n: int, k: int, true: set[int], conflicts: int,
+def fewest_edges(solver: Solver, pool: IDPool, n: int, k: int, true: set[int], conflicts: int,
                  better: Callable[[set[int]], None] | None = None
                  ) -> tuple[set[int], bool, int]:
     """From a model of ``induction.cnf.encode``'s CNF in ``solver`` (a python-sat solver;

@@ -18,8 +18,12 @@ Labels are interned: ``labels[k]`` is the k-th distinct non-empty label in the t
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from deeprm.induction.traces import Label, Trace, TraceSet, _order, strip_empty
+
+if TYPE_CHECKING:
+    from deeprm.rm import RewardMachine
 
 
 @dataclass
@@ -85,7 +89,7 @@ class PrefixTree:
             stack.extend(self.children[c].values())
         return False
 
-    def states(self, rm) -> list[str]:
+    def states(self, rm: RewardMachine) -> list[str]:
         """The RM state of every node (nodes are numbered parents first)."""
         cache: dict[tuple[str, int], str] = {}
         out = [rm.u0]
@@ -100,7 +104,7 @@ class PrefixTree:
         """Every node where an example trace ends, shortest first."""
         return sorted(self.accept | self.reject, key=lambda n: (self.depth[n], n))
 
-    def misclassified(self, rm) -> list[int]:
+    def misclassified(self, rm: RewardMachine) -> list[int]:
         """Example nodes ``rm`` gets wrong, shortest first."""
         st = self.states(rm)
         bad = [n for n in self.accept if st[n] != rm.uA] + [n for n in self.reject

@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import torch
+from tensordict import TensorDictBase
 
 from deeprm.config import Config
 from deeprm.envs.grid import N_ACTIONS
@@ -59,7 +60,7 @@ def _global(cfg: Config, gridmap: GridMap, props: list[tuple[str, ...]],
                       labelling=cfg.labelling, slip=cfg.slip, seed=cfg.seed + 104729)
     gen = torch.Generator().manual_seed(cfg.seed)
 
-    def policy(td):
+    def policy(td: TensorDictBase) -> torch.Tensor:
         return torch.randint(0, N_ACTIONS, (batch, gridmap.n_agents), generator=gen)
 
     traces = run_episodes(env, cfg.global_episodes, policy, ("agents", "action"))
