@@ -121,7 +121,8 @@ def self_check(m: GridMap) -> None:
         assert events == want, f"{cls.__name__} disagrees with the spec: {events}"
 
 
-def bench_python_loop(cls: type[PythonThreeButtons], m: GridMap, seconds: float) -> float:
+def bench_python_loop(cls: type[PythonThreeButtons | OriginalStyleThreeButtons], m: GridMap,
+                      seconds: float) -> float:
     env, rng = cls(m, seed=0), random.Random(0)
 
     def step():
