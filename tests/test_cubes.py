@@ -22,6 +22,8 @@ from deeprm.induction.inducer import Inducer, learn_rm
 from deeprm.induction.traces import misfits
 
 TRUTH = random_rm(6, 7, seed=0)
+# the largest random problem of the parametrised checks: 3-6 s each, so run with `-m slow`
+BIGGEST = pytest.param(6, 7, 0, marks=pytest.mark.slow)
 TRACES = rm_walk_traces(TRUTH, 500, seed=0)  # needs all 6 states (README's rand-6-s0)
 
 
@@ -58,7 +60,7 @@ def _refuted(problem: dict, cubes: range) -> bool:
         return not any(solver.solve(assumptions=every[i]) for i in cubes)
 
 
-@pytest.mark.parametrize("size,props,seed", [(4, 6, 1), (5, 6, 2), (6, 7, 0)])
+@pytest.mark.parametrize("size,props,seed", [(4, 6, 1), (5, 6, 2), BIGGEST])
 def test_cubes_and_their_helper_keep_every_answer(size, props, seed):
     """At every count: the forward pass answers as one search (with 1 and with 4 cube
     events), with a model that fits; the backward pass refutes every cube exactly where

@@ -20,6 +20,8 @@ from deeprm.rm import RewardMachine, equivalent
 from deeprm.rm.machine import Edge
 
 TRUTH = random_rm(6, 7, seed=0)
+# the largest random problem of the parametrised checks: 3-6 s each, so run with `-m slow`
+BIGGEST = pytest.param(6, 7, 0, marks=pytest.mark.slow)
 TRACES = rm_walk_traces(TRUTH, 500, seed=0)  # needs all 6 states (README's rand-6-s0)
 # an RM with a two-event edge: its walks carry the label {a, b}
 PAIR = RewardMachine(("a", "b", "c", "d"), ("u0", "u1", "u2", "uA"), "u0", "uA", (
@@ -35,7 +37,7 @@ def inducer_with(traces, propositions) -> Inducer:
 
 
 @pytest.mark.parametrize("symmetry", ["bfs", "first-use"])
-@pytest.mark.parametrize("size,props,seed", [(4, 6, 1), (5, 6, 2), (6, 7, 0)])
+@pytest.mark.parametrize("size,props,seed", [(4, 6, 1), (5, 6, 2), BIGGEST])
 def test_the_cnf_answers_as_clingo_does(size, props, seed, symmetry):
     truth = random_rm(size, props, seed)
     inducer = inducer_with(rm_walk_traces(truth, 300, seed=seed), truth.propositions)
@@ -65,7 +67,7 @@ def test_the_cnf_numbers_the_events_on_the_most_tree_edges_first():
         sat.with_order(problem, [2, 0])
 
 
-@pytest.mark.parametrize("size,props,seed", [(5, 6, 2), (6, 7, 0)])
+@pytest.mark.parametrize("size,props,seed", [(5, 6, 2), BIGGEST])
 def test_any_event_numbering_gives_the_same_answers_and_fitting_rms(size, props, seed):
     truth = random_rm(size, props, seed)
     traces = rm_walk_traces(truth, 300, seed=seed)
@@ -119,7 +121,7 @@ def out_degrees(transitions: list[list[int]]) -> list[int]:
     return sorted(moves.values())
 
 
-@pytest.mark.parametrize("size,props,seed", [(4, 6, 1), (5, 6, 2), (6, 7, 0)])
+@pytest.mark.parametrize("size,props,seed", [(4, 6, 1), (5, 6, 2), BIGGEST])
 def test_out_degree_rungs_keep_every_answer(size, props, seed):
     """Bounds first (search.solve_by_degree), then none: the same answer at every count, a
     model that fits, found under its bound where it says so; a bound no RM meets (0) or a
