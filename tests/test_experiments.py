@@ -14,6 +14,7 @@ import pytest
 from deeprm.experiments import figures, paper, report, scale
 from deeprm.experiments.__main__ import main as cli
 from deeprm.experiments.runner import RAY_HINT, Job, parse_overrides, run_grid, run_job
+from tests.train_cli import train
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = {"steps": 800, "eval_every": 400, "eval_episodes": 2, "eval_max_steps": 40,
@@ -52,8 +53,7 @@ def test_killed_run_is_resumed_and_unstarted_restarted(tmp_path):
     args = ["--task", "rendezvous", "--rm", "provided", "--seed", "1", "--out", str(killed),
             "--no-progress", "--checkpoint-minutes", "0", "--debug-kill-at", "800",
             *[f"--{k.replace('_', '-')}={v}" for k, v in overrides.items()]]
-    proc = subprocess.run([sys.executable, str(ROOT / "train.py"), *args], cwd=ROOT,
-                          capture_output=True, text=True, timeout=300)
+    proc = train(*args, check=False)
     assert proc.returncode == -9, proc.stderr[-2000:]
     assert (killed / "checkpoint.pt").exists() and not (killed / "summary.json").exists()
     fresh = Job("rendezvous", "learnt", 2, overrides=TINY)

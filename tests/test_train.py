@@ -88,8 +88,7 @@ def test_same_seed_same_metrics(learnt_run, tmp_path):
     assert train_here(*LEARNT_RUN, "--out", str(again)) == 0
     assert (again / "metrics.jsonl").read_text() == (learnt_run / "metrics.jsonl").read_text()
     other = tmp_path / "c"
-    assert train_here("--task", "rendezvous", "--rm", "learnt", "--seed", "1", "--out",
-                      str(other), *SHORT, "--eps-start", "0.9") == 0
+    assert train_here(*LEARNT_RUN, "--seed", "1", "--out", str(other)) == 0  # last flag wins
     assert (other / "metrics.jsonl").read_text() != (learnt_run / "metrics.jsonl").read_text()
 
 
