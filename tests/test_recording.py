@@ -138,20 +138,27 @@ TINY = ["--task", "rendezvous", "--rm", "learnt", "--steps", "400", "--eval-ever
         "--eval-max-steps", "20", "--eval-episodes", "2", "--learning-starts", "100"]
 
 
-def test_training_run_records(tmp_path):
+def test_training_run_records(learnt_run, tmp_path):
+    """The shared learnt run's recording: the metrics at every evaluation, each RM from the
+    step it was learnt on (as the run's rms/ folder names them, a relearnt one included),
+    the evaluation episodes frame by frame; replay draws it; --rerun off records nothing."""
     from deeprm.replay import main as replay
 
-    out = tmp_path / "run"
-    train(*TINY, "--out", str(out))
-    times = recorded_times(out / "recording.rrd")
-    assert times["metrics/team_success"] == {"step": [200, 400]}
-    assert times["metrics/epsilon/agent2"] == {"step": [200, 400]}
-    assert times["rms/agent1"]["step"][0] == 0 and times["rms/agent2"]["step"][0] == 0
-    episode = json.loads((out / "last_eval.json").read_text())
-    assert times["episode/agents"]["step"] == [200, 400]
+    times = recorded_times(learnt_run / "recording.rrd")
+    evals = [json.loads(line)["step"] for line in (learnt_run / "metrics.jsonl").open()]
+    assert evals == [400, 800, 1200, 1600]
+    assert times["metrics/team_success"] == {"step": evals}
+    assert times["metrics/epsilon/agent2"] == {"step": evals}
+    for agent in (1, 2):
+        learnt = sorted(int(p.stem.split("step")[1])
+                        for p in (learnt_run / "rms" / f"agent{agent}").glob("rm*.json"))
+        assert times[f"rms/agent{agent}"] == {"step": learnt}
+    assert len(times["rms/agent1"]["step"]) > 1  # agent 1 relearns its RM in this run
+    episode = json.loads((learnt_run / "last_eval.json").read_text())
+    assert times["episode/agents"]["step"] == evals
     assert times["episode/agents"]["episode_t"][-1] >= len(episode["positions"]) - 1
     assert times["episode/grid/rendezvous"] == {}
-    assert replay([str(out)]) == 0 and (out / "replay.png").is_file()
+    assert replay([str(learnt_run)]) == 0 and (learnt_run / "replay.png").is_file()
     off = tmp_path / "off"
     assert train_here(*TINY, "--out", str(off), "--rerun", "off", "--no-progress") == 0
     assert not list(off.glob("*.rrd"))

@@ -2,10 +2,7 @@
 
 from __future__ import annotations
 
-import fcntl
 import json
-import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -14,39 +11,11 @@ import pytest
 
 from deeprm.rm import load
 from tests import train_cli
-from tests.train_cli import ROOT, train, train_here
-
-SHORT = ["--steps", "1600", "--eval-every", "400", "--eval-episodes", "2",
-         "--eval-max-steps", "40", "--learning-starts", "100", "--no-progress"]
-# the shared run's flags (its agent 1 relearns its RM at step 1040)
-LEARNT_RUN = ["--task", "rendezvous", "--rm", "learnt", "--seed", "0", *SHORT,
-              "--eps-start", "0.9"]
+from tests.train_cli import LEARNT_RUN, ROOT, train, train_here
 
 
 def rows(run: Path) -> list[dict]:
     return [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
-
-
-@pytest.fixture(scope="session")
-def shared_learnt_run(tmp_path_factory) -> Path:
-    """One short learnt run, made once per test session: under pytest-xdist the workers
-    share their base folder's parent, and a file lock lets the first of them train it."""
-    base = tmp_path_factory.getbasetemp()
-    root = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
-    out = root / "learnt-run"
-    with open(root / "learnt-run.lock", "w") as held:
-        fcntl.flock(held, fcntl.LOCK_EX)
-        if not (out / "summary.json").exists():  # none yet, or a worker's failed attempt
-            shutil.rmtree(out, ignore_errors=True)
-            proc = train(*LEARNT_RUN, "--out", str(out))
-            (root / "learnt-run.stdout").write_text(proc.stdout)
-    return out
-
-
-@pytest.fixture
-def learnt_run(shared_learnt_run, tmp_path) -> Path:
-    """A copy of the shared run of this test's own, free to lock and write to."""
-    return Path(shutil.copytree(shared_learnt_run, tmp_path / "a"))
 
 
 def test_run_directory_layout(learnt_run):
