@@ -205,7 +205,7 @@ def table(rows: list[list[str]], columns: tuple[str, ...] = COLUMNS) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap, args = parse(argv)
+    ap, args = parse(argv, __doc__.split("\n\n")[0])
     prover = None if args.prover == "none" else args.prover
     peer_timeout = args.timeout if args.peer_timeout is None else args.peer_timeout
     torch.set_num_threads(1)

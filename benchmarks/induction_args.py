@@ -10,8 +10,6 @@ from induction_peer import REPEAT_BELOW  # benchmarks/induction_peer.py
 from deeprm.induction.cubes import CUBE_EVENTS
 from deeprm.induction.options import CLASP_CONFIGURATIONS, FULL_SOLVERS, SYMMETRY
 
-DESCRIPTION = "RM induction benchmark: our clingo inducer against the ground truth and a peer tool."
-
 # the CNF's and LearnRM's choices that are on by default (--no-FLAG: off)
 SWITCHES = (
     ("suffix-pairs", "CaDiCaL's CNF with its suffix-pair clauses (the default); "
@@ -28,10 +26,11 @@ SWITCHES = (
 )
 
 
-def parse(argv: list[str] | None = None) -> tuple[argparse.ArgumentParser, argparse.Namespace]:
+def parse(argv: list[str] | None, description: str
+          ) -> tuple[argparse.ArgumentParser, argparse.Namespace]:
     """The parser (for later errors, e.g. a pattern that matches no case) and the checked
     arguments; a bad value exits with argparse's usage line and the problem."""
-    ap = argparse.ArgumentParser(description=DESCRIPTION)
+    ap = argparse.ArgumentParser(description=description)
     ap.add_argument("--quick", action="store_true", help="fewer traces and cases")
     ap.add_argument("--timeout", type=float, default=120.0, help="seconds per case")
     ap.add_argument("--peer-timeout", type=float, help="seconds per case for dfa-identify "

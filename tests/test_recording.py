@@ -15,7 +15,7 @@ from deeprm.rm.io_json import to_dict
 from deeprm.rm.library import three_buttons_local
 from deeprm.scene import metric_values, rm_graph
 from tests import train_cli
-from tests.train_cli import train_here
+from tests.train_cli import rows, train_here
 
 ROOT = Path(__file__).resolve().parents[1]
 FLAGS = ["yellow", "green", "red", "a2_on_red", "a3_on_red", "goal"]
@@ -145,7 +145,7 @@ def test_training_run_records(learnt_run, tmp_path):
     from deeprm.replay import main as replay
 
     times = recorded_times(learnt_run / "recording.rrd")
-    evals = [json.loads(line)["step"] for line in (learnt_run / "metrics.jsonl").open()]
+    evals = [r["step"] for r in rows(learnt_run)]
     assert evals == [400, 800, 1200, 1600]
     assert times["metrics/team_success"] == {"step": evals}
     assert times["metrics/epsilon/agent2"] == {"step": evals}

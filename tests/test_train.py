@@ -5,17 +5,12 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
 from deeprm.rm import load
 from tests import train_cli
-from tests.train_cli import LEARNT_RUN, ROOT, train, train_here
-
-
-def rows(run: Path) -> list[dict]:
-    return [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+from tests.train_cli import LEARNT_RUN, ROOT, rows, train, train_here
 
 
 def test_run_directory_layout(learnt_run):

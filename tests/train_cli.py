@@ -5,6 +5,7 @@ rerun before the first step)."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -40,3 +41,8 @@ def cli():
 def train_here(*args: str) -> int:
     """train.py's ``main(parse(ARGS))`` in this process; its exit code."""
     return cli().main(cli().parse(list(args)))
+
+
+def rows(run: Path) -> list[dict]:
+    """A run directory's ``metrics.jsonl``, one dict an evaluation."""
+    return [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
