@@ -14,9 +14,8 @@ import pytest
 from deeprm.experiments import figures, paper, report, scale
 from deeprm.experiments.__main__ import main as cli
 from deeprm.experiments.runner import RAY_HINT, Job, parse_overrides, run_grid, run_job
-from tests.train_cli import train
+from tests.train_cli import ROOT, train
 
-ROOT = Path(__file__).resolve().parents[1]
 TINY = {"steps": 800, "eval_every": 400, "eval_episodes": 2, "eval_max_steps": 40,
         "learning_starts": 100}
 
