@@ -33,18 +33,22 @@ from deeprm.envs.team_env import TeamGridEnv  # noqa: E402
 BATCHES = (1, 64, 4096, 16384)
 
 
-def _rate(fn: Callable[[], None], agent_steps_per_call: int, seconds: float,
-          trials: int = 5) -> float:
-    """Best of ``trials`` timings of ``seconds / trials`` each (noise only ever slows down)."""
-    fn()  # warm-up
-    best = 0.0
+def _rates(fns: dict[str, Callable[[], None]], agent_steps_per_call: int, seconds: float,
+           trials: int = 10) -> dict[str, float]:
+    """Agent-steps/s of each of ``fns``: the best of ``trials`` timings of ``seconds /
+    trials`` each (noise only ever slows down), the functions taking turns trial by trial,
+    so that a slow stretch of a shared machine hits them alike and their ratios hold."""
+    best = dict.fromkeys(fns, 0.0)
+    for fn in fns.values():
+        fn()  # warm-up
     for _ in range(trials):
-        n, t0 = 0, time.perf_counter()
-        while (dt := time.perf_counter() - t0) < seconds / trials:
-            for _ in range(10):
-                fn()
-            n += 10
-        best = max(best, n * agent_steps_per_call / dt)
+        for name, fn in fns.items():
+            n, t0 = 0, time.perf_counter()
+            while (dt := time.perf_counter() - t0) < seconds / trials / len(fns):
+                for _ in range(10):
+                    fn()
+                n += 10
+            best[name] = max(best[name], n * agent_steps_per_call / dt)
     return best
 
 
@@ -79,8 +83,8 @@ def bench_isolated(m: GridMap, b: int, seconds: float) -> dict[str, float]:
         out = ref.step(r["c"], r["f"], acts[r["i"] % 16][:, None], u[:, :1], u[:, 1])
         r["c"], r["f"], r["i"] = out.cells, out.flags, r["i"] + 1
 
-    return {name: _rate(fn, b, seconds) for name, fn in
-            (("torchrl", torchrl_step), ("bare", bare_step), ("reference", ref_step))}
+    return _rates({"torchrl": torchrl_step, "bare": bare_step, "reference": ref_step}, b,
+                  3 * seconds)
 
 
 def bench_team(m: GridMap, b: int, seconds: float) -> dict[str, float]:
@@ -94,7 +98,7 @@ def bench_team(m: GridMap, b: int, seconds: float) -> dict[str, float]:
         state["td"] = env.step(td)["next"]
         state["i"] += 1
 
-    out = {"torchrl": _rate(torchrl_step, 3 * b, seconds)}
+    fns = {"torchrl": torchrl_step}
     for name, dyn in (("bare", env.dynamics), ("reference", make_dynamics(m))):
         st = {"i": 0}
         st["c"], st["f"] = dyn.initial(b)
@@ -104,8 +108,8 @@ def bench_team(m: GridMap, b: int, seconds: float) -> dict[str, float]:
             o = dyn.step(st["c"], st["f"], acts[st["i"] % 16], u, env._no_coin)
             st["c"], st["f"], st["i"] = o.cells, o.flags, st["i"] + 1
 
-        out[name] = _rate(step, 3 * b, seconds)
-    return out
+        fns[name] = step
+    return _rates(fns, 3 * b, 3 * seconds)
 
 
 def self_check(m: GridMap) -> None:
@@ -130,7 +134,7 @@ def bench_python_loop(cls: type[PythonThreeButtons | OriginalStyleThreeButtons],
         if done:
             env.reset()
 
-    return _rate(step, 3, seconds)
+    return _rates({"loop": step}, 3, seconds)["loop"]
 
 
 def main() -> None:

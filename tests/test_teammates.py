@@ -49,3 +49,25 @@ def test_counterfactual_label_lets_a1_expect_red_anywhere():
     assert not (step["label"] & br).any()
     rate = ((step["cf_label"] & br) != 0).float().mean()
     assert 0.2 < float(rate) < 0.4  # sync_prob 0.3
+
+
+@pytest.mark.parametrize(("task", "agent"), CASES)
+def test_gathered_counterfactual_labels_match_the_teammates_rule(task, agent):
+    """The env gathers ``cf_label`` from a table compiled per (state, action, slip, coin)
+    row; it must be what ``TeammateEvents.counterfactual`` gives on the same noise."""
+    m = get_map(task)
+    env = IsolatedGridEnv(m, agent, batch_size=128, labelling="physical", seed=5)
+    c, gen = env.compiled, torch.Generator().manual_seed(2)
+    td = env.reset()
+    for _ in range(200):
+        td["action"] = torch.randint(0, 5, (128,), generator=gen)
+        noise = env.rng.get_state()
+        u = torch.rand(2, 128, generator=env.rng)
+        env.rng.set_state(noise)  # the env's step draws the same uniforms
+        s2, label, _ = c.step(td["state"], td["action"], u[0], u[1])
+        want = env.teammates.counterfactual(label, c.cell(td["state"]), c.cell(s2),
+                                            u[1] < c.sync_prob)
+        td, nxt = env.step_and_maybe_reset(td)
+        assert torch.equal(td["next", "state"], s2)
+        assert torch.equal(td["next", "cf_label"], want)
+        td = nxt

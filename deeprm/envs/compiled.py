@@ -69,6 +69,9 @@ class CompiledIsolated:
             torch.arange(self.n_states), torch.arange(N_ACTIONS), torch.arange(3),
             torch.arange(2), indexing="ij"))
         s, a, k, c = s.to(dev), a.to(dev), k.to(dev), c.to(dev)
+        # each table row's state and coin, for tables built on these (the isolated env's
+        # counterfactual labels): row ((s * 5 + a) * 3 + k) * 2 + c
+        self.row_state, self.row_coin = s, c == 1
         self._bits = _bits_table(f, dev)
         cells, flags = (s >> f)[:, None], self._bits[s & ((1 << f) - 1)]
         u_slip = _slip_reps(self.slip).to(dev)[k][:, None]
@@ -93,12 +96,17 @@ class CompiledIsolated:
     def initial(self, batch: int) -> torch.Tensor:
         return self.encode(*self.dyn.initial(batch))
 
+    def index(self, s: torch.Tensor, actions: torch.Tensor, u_slip: torch.Tensor,
+              u_coin: torch.Tensor) -> torch.Tensor:
+        """The table row ``[B]`` of each step: ``((s * 5 + a) * 3 + k) * 2 + c``, ``k`` the
+        slip class of ``u_slip`` and ``c = u_coin < sync_prob``."""
+        kc = torch.add(u_coin < self.sync_prob, slip_class(u_slip, self._bounds), alpha=2)
+        return torch.add(torch.add(kc, actions, alpha=6), s, alpha=6 * N_ACTIONS)
+
     def step(self, s: torch.Tensor, actions: torch.Tensor, u_slip: torch.Tensor,
              u_coin: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """``s [B]``, ``actions [B]``, uniforms ``[B]`` -> ``(s', label, done)``."""
-        kc = torch.add(u_coin < self.sync_prob, slip_class(u_slip, self._bounds), alpha=2)
-        # idx = ((s * 5 + a) * 3 + k) * 2 + c, with fused multiply-adds
-        idx = torch.add(torch.add(kc, actions, alpha=6), s, alpha=6 * N_ACTIONS)
+        idx = self.index(s, actions, u_slip, u_coin)
         return (self.next.index_select(0, idx), self.label.index_select(0, idx),
                 self.done.index_select(0, idx))
 

@@ -38,6 +38,9 @@ class IsolatedGridEnv(GridEnvBase):
         c = self.compiled
         cell_of_state = c.cell(torch.arange(c.n_states, device=self.device))
         self._obs_of_state = self._obs_of_cell[cell_of_state]
+        # the counterfactual label of every table row, so a step gathers it like the label
+        self._cf_label = self.teammates.counterfactual(
+            c.label, c.cell(c.row_state), c.cell(c.next), c.row_coin)
         b, dev = self.batch_size, self.device
         obs, act, rew = self._agent_specs(tuple(b))
         self.observation_spec = Composite(
@@ -79,12 +82,11 @@ class IsolatedGridEnv(GridEnvBase):
         return self._td(self._out(state, step_count, label, done))
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        u = self._uniforms(2, self.batch_size[0])
-        state, label, done = self.compiled.step(tensordict["state"], tensordict["action"],
-                                                u[0], u[1])
-        c = self.compiled
-        cf = self.teammates.counterfactual(label, c.cell(tensordict["state"]), c.cell(state),
-                                           u[1] < c.sync_prob)
-        out = self._out(state, tensordict["step_count"] + 1, label, done[:, None], cf)
-        out["reward"] = out["terminated"].to(torch.float32)
+        u, c = self._uniforms(2, self.batch_size[0]), self.compiled
+        row = c.index(tensordict["state"], tensordict["action"], u[0], u[1])
+        done = c.done.index_select(0, row)[:, None]
+        out = self._out(c.next.index_select(0, row), tensordict["step_count"] + 1,
+                        c.label.index_select(0, row), done,
+                        self._cf_label.index_select(0, row))
+        out["reward"] = done.to(torch.float32)
         return self._td(out)
