@@ -46,6 +46,14 @@ def _flag_weights(n_flags: int, device: torch.device | str | None) -> torch.Tens
     return 1 << torch.arange(n_flags, device=device)
 
 
+def _bit_pattern(flags: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+    """``flags [B, F]`` bool -> their bit pattern ``[B]`` (an integer matmul on the CPU,
+    where it is the fastest; CUDA has none)."""
+    if flags.device.type == "cpu":
+        return flags.long() @ weights
+    return (flags.long() * weights).sum(-1)
+
+
 def _bits_table(n_flags: int, device: torch.device | str | None) -> torch.Tensor:
     """``[2**F, F]`` bool: the flags of each flag-bit pattern."""
     ints = torch.arange(1 << n_flags, device=device)
@@ -147,6 +155,14 @@ class FastTeam:
         self._move = torch.stack(tables).reshape(-1)  # [(n * 2 * hw * 5 * 3)]
         self._agent_off = (torch.arange(n, device=dev) * 2 * hw * N_ACTIONS * 3)[None]
         self._open_off = hw * N_ACTIONS * 3
+        f = len(dyn.flag_names)
+        self._w = _flag_weights(f, dev)
+        # each agent's offset into the move table per flag-bit pattern (its block, and the
+        # open half where its door is open), so that a step gathers it: [2**F, n]
+        self._offsets = None
+        if (1 << f) * n <= _MAX_ENTRIES:
+            opened = _bits_table(f, dev)[:, self._door_idx.clamp(min=0)] | (self._door_idx < 0)
+            self._offsets = self._agent_off + (opened & self._has_doors).long() * self._open_off
         self._compile_events()
 
     def _compile_events(self) -> None:
@@ -169,7 +185,8 @@ class FastTeam:
         stride = torch.ones(n, dtype=torch.long)
         for i in range(n - 2, -1, -1):
             stride[i] = stride[i + 1] * n_classes[i + 1]
-        self._code_flat, self._stride = code.reshape(-1), stride.to(dev)
+        # each agent's event-cell class, already times its stride in the combination
+        self._code_flat = (code * stride.to(dev)[:, None]).reshape(-1)
         self._code_off = (torch.arange(n, device=dev) * hw)[None]
         self._n_codes = int(stride[0] * n_classes[0])
         combos = torch.tensor(list(itertools.product(*[range(m) for m in n_classes])),
@@ -179,7 +196,6 @@ class FastTeam:
         bits = _bits_table(f, dev)
         fl = bits.repeat_interleave(new_cells.shape[0], 0)
         out = dyn.events(fl, new_cells.repeat(1 << f, 1))
-        self._w = _flag_weights(f, dev)
         self._ev_label, self._ev_done = out.label, out.done
         self._ev_flags = out.flags
 
@@ -189,17 +205,22 @@ class FastTeam:
     def step(self, cells: torch.Tensor, flags: torch.Tensor, actions: torch.Tensor,
              u_slip: torch.Tensor, u_coin: torch.Tensor) -> StepOut:
         k = slip_class(u_slip, self._bounds)
-        # idx = agent offset + (cell * 5 + a) * 3 + k, with fused multiply-adds
+        # idx = agent and door offset + (cell * 5 + a) * 3 + k, with fused multiply-adds
         idx = torch.add(torch.add(k, actions, alpha=3), cells, alpha=3 * N_ACTIONS)
-        idx = idx + self._agent_off
-        if self._has_doors:
-            opened = flags[:, self._door_idx.clamp(min=0)] | (self._door_idx < 0)
-            idx = idx + opened.long() * self._open_off
+        bits = None
+        if self._offsets is not None:
+            bits = _bit_pattern(flags, self._w)
+            idx = idx + self._offsets.index_select(0, bits)
+        else:
+            idx = idx + self._agent_off
+            if self._has_doors:
+                opened = flags[:, self._door_idx.clamp(min=0)] | (self._door_idx < 0)
+                idx = idx + opened.long() * self._open_off
         new = self._move.index_select(0, idx.reshape(-1)).view_as(cells)
         if not self._events_compiled:
             return self.dyn.events(flags, new)
         codes = self._code_flat.index_select(0, (new + self._code_off).reshape(-1))
-        e = (flags.long() * self._w).sum(-1) * self._n_codes + (
-            codes.view_as(new) * self._stride).sum(-1)
+        e = (_bit_pattern(flags, self._w) if bits is None else bits) * self._n_codes + (
+            codes.view_as(new).sum(-1))
         return StepOut(new, self._ev_flags.index_select(0, e), self._ev_label.index_select(0, e),
                        self._ev_done.index_select(0, e))
