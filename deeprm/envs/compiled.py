@@ -7,10 +7,12 @@ slip uniform through ``k`` (0 intended, 1 left turn, 2 right turn) and the coin 
 ``c = u_coin < sync_prob``. Tests check that both paths agree on the same noise.
 
 * ``CompiledIsolated``: an isolated env's whole state (its cell and its flags) is one index
-  ``s = cell * 2**F + flag_bits``; ``next[s, a, k, c]``, ``label[...]``, ``done[...]``.
+  ``s = cell * 2**F + flag_bits``; ``next[s, a, k, c]``, ``label[...]``, ``done[...]``
+  (the isolated env adds its counterfactual labels on the same rows).
 * ``FastTeam``: per-agent move tables with slip and the agent's door folded in
-  (``move[agent, door_open, cell, a, k]``), and, when small enough, the event logic
-  compiled over (flag bits, which event-relevant cell each agent stands on).
+  (``move[agent, door_open, cell, a, k]``, each agent's offset into them gathered by the
+  flag bits), and, when small enough, the event logic compiled over (flag bits, which
+  event-relevant cell each agent stands on).
 """
 
 from __future__ import annotations
