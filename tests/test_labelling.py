@@ -50,14 +50,20 @@ def test_compiled_isolated_equals_reference_physical(name, agent):
     assert seen == (1 << len(ref.propositions)) - 1, "some proposition never fired"
 
 
-@pytest.mark.parametrize("name, compiled", [("three-buttons", True), ("rendezvous", True),
-                                            ("rendezvous-3", True), ("three-buttons-15", True),
-                                            ("rendezvous-5", False)])
-def test_fast_team_equals_reference_physical(name, compiled):
+@pytest.mark.parametrize("name, compiled, gathered", [
+    ("three-buttons", True, True), ("rendezvous", True, True), ("rendezvous-3", True, True),
+    ("three-buttons-15", True, True), ("rendezvous-5", False, True),
+    ("three-buttons", True, False), ("three-buttons-15", True, False)])
+def test_fast_team_equals_reference_physical(name, compiled, gathered):
+    """``gathered=False``: the door offsets computed per step, the path FastTeam takes where
+    its per-flag-pattern offset table would be too large (no such map has doors)."""
     m = get_map(name)
     ref = make_dynamics(m, labelling="physical")
     fast = FastTeam(make_dynamics(m, labelling="physical"))
     assert fast._events_compiled == compiled  # rendezvous-5: 2**16 flag patterns x 3**5 cells
+    assert fast._offsets is not None
+    if not gathered:
+        fast._offsets = None
     pol = SubgoalPolicy(m, epsilon=0.5, seed=0)
     gen = torch.Generator().manual_seed(0)
     b, n = 1024, ref.n_movers

@@ -163,9 +163,16 @@ class FastTeam:
         # open half where its door is open), so that a step gathers it: [2**F, n]
         self._offsets = None
         if (1 << f) * n <= _MAX_ENTRIES:
-            opened = _bits_table(f, dev)[:, self._door_idx.clamp(min=0)] | (self._door_idx < 0)
-            self._offsets = self._agent_off + (opened & self._has_doors).long() * self._open_off
+            self._offsets = self._agent_off + self._door_offset(_bits_table(f, dev))
         self._compile_events()
+
+    def _door_offset(self, flags: torch.Tensor) -> torch.Tensor:
+        """``flags [B, F]`` -> ``[B, n]``: each agent's offset into the open half of the move
+        table where its door is open, or where it has no door (no doors at all: 0)."""
+        if not self._has_doors:
+            return torch.zeros(flags.shape[0], 1, dtype=torch.long, device=flags.device)
+        opened = flags[:, self._door_idx.clamp(min=0)] | (self._door_idx < 0)
+        return opened.long() * self._open_off
 
     def _compile_events(self) -> None:
         dyn, dev, f, n = self.dyn, self.device, len(self.dyn.flag_names), self.n_movers
@@ -214,10 +221,7 @@ class FastTeam:
             bits = _bit_pattern(flags, self._w)
             idx = idx + self._offsets.index_select(0, bits)
         else:
-            idx = idx + self._agent_off
-            if self._has_doors:
-                opened = flags[:, self._door_idx.clamp(min=0)] | (self._door_idx < 0)
-                idx = idx + opened.long() * self._open_off
+            idx = idx + self._agent_off + self._door_offset(flags)
         new = self._move.index_select(0, idx.reshape(-1)).view_as(cells)
         if not self._events_compiled:
             return self.dyn.events(flags, new)
