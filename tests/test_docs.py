@@ -30,18 +30,31 @@ def linked_paths(text: str) -> set[str]:
     return {p for p in links if "://" not in p} | docs_names(text)
 
 
-def test_every_file_the_readme_and_the_induction_log_link_exists():
+def test_every_file_the_readme_and_the_docs_link_exists():
     paths = linked_paths(README)
-    assert "docs/induction-log.md" in paths and "docs/induction-per-count.png" in paths
-    paths |= linked_paths((ROOT / "docs/induction-log.md").read_text())
-    assert sorted(p for p in paths if not (ROOT / p).is_file()) == []
+    assert "docs/decisions.md" in paths and "docs/benchmarks.md" in paths
+    for doc in sorted((ROOT / "docs").glob("*.md")):
+        # links inside docs/ are relative to docs/
+        paths |= {p if p.startswith("docs/") else f"docs/{p}"
+                  for p in linked_paths(doc.read_text())}
+    assert "docs/induction-per-count.png" in paths
+    assert sorted(p for p in paths if not (ROOT / p).resolve().is_file()) == []
+
+
+def test_readme_and_docs_speak_to_users():
+    """No history of how they were made, no paths outside the repository."""
+    pattern = re.compile(r"session|/tmp/|the issue|\.\./shared|issue \d", re.I)
+    for doc in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
+        hits = [line for line in doc.read_text().splitlines() if pattern.search(line)]
+        assert hits == [], doc.name
+    assert len(README.splitlines()) <= 250
 
 
 def test_every_docs_file_the_code_names_exists():
     named: set[str] = set()
     for path in [*ROOT.glob("deeprm/**/*.py"), *ROOT.glob("benchmarks/*.py")]:
         named |= docs_names(path.read_text())
-    assert "docs/induction-log.md" in named
+    assert "docs/decisions.md" in named
     assert sorted(p for p in named if not (ROOT / p).is_file()) == []
 
 
