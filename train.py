@@ -3,6 +3,7 @@
     python train.py --task rendezvous --rm learnt --seed 0 --steps 100000 --out DIR
     python train.py --preset three-buttons --rm provided --agent tabular
     python train.py --resume DIR          # continue a killed run to the same result
+    python train.py --resume DIR --steps N  # ... or continue a run to N steps
     python train.py --help                # every option (deeprm/config.py)
 
 ``--preset NAME`` (first) picks a named Config from ``deeprm.config.PRESETS``
@@ -47,19 +48,47 @@ def _flag(args: list[str], name: str) -> str | None:
     return value
 
 
-def main(cfg: Config) -> int:
+def given_fields(argv: list[str]) -> frozenset[str]:
+    """The Config fields that ``argv`` sets (``--name V``, ``--name=V``, ``--no-name``)."""
+    import dataclasses
+
+    names = {f.name for f in dataclasses.fields(Config)}
+    out = set()
+    for arg in argv:
+        if not arg.startswith("--"):
+            continue
+        name = arg[2:].split("=", 1)[0].replace("-", "_")
+        if name not in names and name.startswith("no_"):
+            name = name[3:]
+        if name in names:
+            out.add(name)
+    return frozenset(out)
+
+
+def main(cfg: Config, given: frozenset[str] = frozenset()) -> int:
+    """Check ``cfg``, take its run directory and train; 2 on bad input (one line on stderr).
+    ``given``: the fields named on the command line (a resumed run takes only a few)."""
     from deeprm.training import rundir
 
     try:
-        prepared = rundir.prepare(cfg)  # bad input fails here, before torch loads (seconds)
+        prepared = rundir.prepare(cfg, given)  # bad input fails here, before torch loads
+    except (ValueError, OSError) as err:
+        print(f"train.py: error: {err}", file=sys.stderr)
+        return 2
+    try:
         from deeprm.training.run import train
 
         train(prepared.cfg, prepared)
-    except (ValueError, FileExistsError, FileNotFoundError) as err:
-        print(f"train.py: error: {err}", file=sys.stderr)
-        return 2
+    except BaseException as err:
+        if not prepared.resuming and not (prepared.dir / "checkpoint.pt").exists():
+            rundir.abandon(prepared)  # a failed start leaves no half-made run behind
+        if isinstance(err, (ValueError, FileExistsError, FileNotFoundError)):
+            print(f"train.py: error: {err}", file=sys.stderr)
+            return 2
+        raise
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main(parse(sys.argv[1:])))
+    argv = sys.argv[1:]
+    sys.exit(main(parse(argv), given_fields(argv)))

@@ -9,7 +9,7 @@ Per (task, mode): how many seeds reached team success 1.0; median env steps (per
 and wall-clock to the first evaluation with team success 1.0; median final greedy steps to
 goal against the BFS optimum; inducer calls and seconds per run; training steps/s. Runs
 are independent run directories under ``--out`` and resumable: a finished run is reused.
-Prints a markdown table (the README's).
+Prints a markdown table (docs/benchmarks.md's).
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@
                                 [--no-suffix-pairs]
 
 Minimality costs a proof that one state fewer cannot fit the traces; near the true size
-that proof is where the time goes (README, Induction benchmark; docs/induction-log.md).
+that proof is where the time goes (docs/benchmarks.md, the induction benchmark; docs/decisions.md).
 This asks the same question, "is there an RM with n states?", on all of a case's examples
 at each given state count (default: the truth's size minus one) twice, with a timeout each:
 

@@ -9,11 +9,19 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
+import types
+import typing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
 RM_MODES = ("learnt", "provided", "none", "global")
+MAX_CONFIG_BYTES = 1 << 20  # a config.json is a few KiB: more is not one
+
+
+class ConfigError(ValueError):
+    """An impossible setting, or a config file that is not a Config (names file and field)."""
 
 
 @dataclass(frozen=True)
@@ -73,7 +81,10 @@ class Config:
     learning_starts: int = 500
     """Transitions per agent before the first gradient step."""
     target_update: int = 100
-    """Gradient steps between hard target-network updates."""
+    """Gradient steps between hard target-network updates (TorchRL's HardUpdate)."""
+    tau: float = 0.0
+    """Polyak target updates (TorchRL's SoftUpdate): the target moves a fraction tau to the
+    online network every gradient step, instead of hard copies. 0: hard copies."""
     eps_start: float = 1.0
     """Epsilon-greedy exploration at the start of the schedule."""
     eps_end: float = 0.05
@@ -147,17 +158,18 @@ class Config:
     """Tests only: SIGKILL the process at the first evaluation at or after this step."""
 
     def validate(self) -> Config:
-        """Raise ValueError naming the first impossible setting; returns self."""
+        """Raise ConfigError naming the first impossible setting; returns self."""
         positive = ("steps", "n_envs", "max_steps", "hidden", "embed", "batch_size",
                     "buffer_size", "target_update", "eval_every", "eval_episodes",
                     "eval_max_steps", "threads", "max_rm_states", "global_episodes", "n_step")
         for name in positive:
             if getattr(self, name) < 1:
-                raise ValueError(f"--{name.replace('_', '-')} must be >= 1, "
+                raise ConfigError(f"--{name.replace('_', '-')} must be >= 1, "
                                  f"got {getattr(self, name)}")
         checks = [
             (0 < self.gamma < 1, "--gamma must be in (0, 1)"),
             (self.lr > 0, "--lr must be positive"),
+            (0 <= self.tau < 1, "--tau must be in [0, 1)"),
             (0 <= self.eps_end <= self.eps_start <= 1, "need 0 <= --eps-end <= --eps-start <= 1"),
             (0 < self.alpha <= 1, "--alpha must be in (0, 1]"),
             (0 <= self.sync_prob <= 1, "--sync-prob must be in [0, 1]"),
@@ -169,14 +181,22 @@ class Config:
             (self.n_step == 1 or self.agent == "deep",
              "--n-step > 1 needs --agent deep (the tabular agent updates online)"),
         ]
+        # inf: induction_timeout and checkpoint_minutes mean "never"; nan means nothing
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, float) and (math.isnan(value) or (
+                    math.isinf(value) and f.name not in ("induction_timeout",
+                                                         "checkpoint_minutes"))):
+                checks.insert(0, (False, f"--{f.name.replace('_', '-')} must be a finite "
+                                         f"number, got {value}"))
         for ok, message in checks:
             if not ok:
-                raise ValueError(message)
+                raise ConfigError(message)
         if self.device == "cuda":
             import torch
 
             if not torch.cuda.is_available():
-                raise ValueError(f"--device cuda: no CUDA device here (torch {torch.__version__}"
+                raise ConfigError(f"--device cuda: no CUDA device here (torch {torch.__version__}"
                                  f"{'' if torch.version.cuda else ', a CPU-only build'}); "
                                  "use --device cpu")
         return self
@@ -192,19 +212,88 @@ class Config:
         return json.dumps(data, indent=2, sort_keys=True)
 
     @classmethod
-    def from_json(cls, text: str) -> Config:
-        data = json.loads(text)
-        for key in ("out", "resume"):
-            if data.get(key) is not None:
-                data[key] = Path(data[key])
-        known = {f.name for f in dataclasses.fields(cls)}
-        return cls(**{k: v for k, v in data.items() if k in known})
+    def from_json(cls, text: str, source: str = "<config>") -> Config:
+        """A Config from ``to_json``'s text; ConfigError naming ``source`` and the field for
+        anything else (not JSON, not an object, a value of the wrong type). Fields missing
+        from the text take their defaults; unknown keys are refused."""
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as e:
+            raise ConfigError(f"{source}:{e.lineno}: not valid JSON: {e.msg}") from None
+        except (ValueError, RecursionError) as e:  # huge integers, deep nesting
+            raise ConfigError(f"{source}: not a config: {str(e)[:100]}") from None
+        if not isinstance(data, dict):
+            raise ConfigError(f"{source}: expected a JSON object of settings, "
+                              f"got {type(data).__name__}")
+        hints = typing.get_type_hints(cls)
+        unknown = sorted(set(data) - set(hints))
+        if unknown:
+            raise ConfigError(f"{source}: unknown setting(s) {', '.join(map(repr, unknown))}")
+        fields = {}
+        for key, value in data.items():
+            if not _fits(value, hints[key]):
+                raise ConfigError(f"{source}: {key!r} must be {_describe(hints[key])}, "
+                                  f"got {json.dumps(value)[:60]}")
+            if key in ("out", "resume") and value is not None:
+                value = Path(value)
+            elif hints[key] is float:
+                value = float(value)  # _fits checked the range
+            fields[key] = value
+        return cls(**fields)
+
+    @classmethod
+    def load(cls, path: Path) -> Config:
+        """The valid Config in the file ``path`` (:meth:`from_json`, then :meth:`validate`);
+        ConfigError naming the file otherwise."""
+        path = Path(path)
+        try:
+            if path.stat().st_size > MAX_CONFIG_BYTES:
+                raise ConfigError(f"{path}: {path.stat().st_size} bytes is not a config")
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as e:
+            raise ConfigError(f"{path}: cannot read: {e}") from None
+        cfg = cls.from_json(text, str(path))
+        try:
+            return cfg.validate()
+        except ConfigError as e:
+            raise ConfigError(f"{path}: {e}") from None
+
+
+def _fits(value: object, hint: object) -> bool:
+    """Does the JSON value ``value`` fit the field type ``hint``?"""
+    if typing.get_origin(hint) is Literal:
+        return any(value == a and type(value) is type(a) for a in typing.get_args(hint))
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        return any(_fits(value, h) for h in typing.get_args(hint))
+    if hint is type(None):
+        return value is None
+    if hint is Path or hint is str:
+        return isinstance(value, str)
+    if hint is bool:
+        return isinstance(value, bool)
+    if hint is int:  # as torch holds it: an int64
+        return isinstance(value, int) and not isinstance(value, bool) and \
+            -(2**63) <= value < 2**63
+    if hint is float:
+        return isinstance(value, float) or (
+            isinstance(value, int) and not isinstance(value, bool) and abs(value) < 2**63)
+    return False
+
+
+def _describe(hint: object) -> str:
+    if typing.get_origin(hint) is Literal:
+        return "one of " + ", ".join(json.dumps(a) for a in typing.get_args(hint))
+    args = [a for a in typing.get_args(hint) if a is not type(None)]
+    if args:
+        return _describe(args[0]) + " or null"
+    return {int: "an integer (64-bit)", float: "a number", bool: "true or false", str: "a string",
+            Path: "a path (a string)"}.get(hint, str(hint))
 
 
 # Named presets: defaults per task; every field can still be overridden on the command line.
 PRESETS: dict[str, Config] = {
     "rendezvous": Config(task="rendezvous"),
-    # measured (README, Training): with every event treated as possibly necessary the agents
+    # measured (docs/training.md): with every event treated as possibly necessary the agents
     # learn the paper's RMs (A2 and A3 without their back edges) and reach team success at
     # 8k-10k transitions; "shared" gives smaller RMs, equivalent on the env's traces only.
     "three-buttons": Config(task="three-buttons", necessary_events="all"),
@@ -214,7 +303,7 @@ PRESETS: dict[str, Config] = {
     # goal episodes left a 100k one too soon) and, on 50x50, --eps-restart (a late relearn
     # had reset Q with epsilon at its floor) and n-step QRM targets (5 on 25x25, 10 on
     # 50x50): with them learnt RMs reach team success 1.0 (50x50: first at 700k
-    # transitions), where one-step QRM never did on 50x50 in 2M (README, Larger maps).
+    # transitions), where one-step QRM never did on 50x50 in 2M (docs/benchmarks.md).
     "three-buttons-25": Config(task="three-buttons-25", steps=500_000, max_steps=2_500,
                                eval_max_steps=2_500, eps_decay=200_000, gamma=0.95,
                                buffer_size=500_000, eval_every=10_000, n_step=5),
@@ -225,7 +314,7 @@ PRESETS: dict[str, Config] = {
     "rendezvous-25x2": Config(task="rendezvous-25x2", steps=300_000, n_envs=16, gamma=0.95,
                               max_steps=2_500, eval_max_steps=2_500, eps_decay=60_000,
                               eval_every=20_000),
-    # measured: learnt RMs first reached team success at 240k transitions (README, Results)
+    # measured: learnt RMs first reached team success at 240k transitions (docs/benchmarks.md)
     "rendezvous-25x4": Config(task="rendezvous-25x4", steps=400_000, n_envs=16, gamma=0.95,
                               max_steps=2_500, eval_max_steps=2_500, eps_decay=60_000,
                               eval_every=20_000),

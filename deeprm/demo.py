@@ -15,12 +15,14 @@ from collections.abc import Iterable
 from typing import TYPE_CHECKING
 
 import torch
+from torchrl.envs import TransformedEnv
 
 from deeprm.envs.isolated_env import IsolatedGridEnv
 from deeprm.envs.named import get_map
 from deeprm.envs.oracle import optimal_steps
 from deeprm.envs.play import SCRIPTS, load_actions, play
 from deeprm.envs.render import draw_map
+from deeprm.envs.rm_transform import RewardMachineTransform
 from deeprm.envs.team_env import TeamGridEnv
 from deeprm.rm import bits_to_label, task_rms
 from deeprm.tasks import local_propositions
@@ -54,7 +56,7 @@ def scripted_episode(m: GridMap, global_rm: RewardMachine,
           f"({'final' if u == global_rm.uA else 'not final'})\n")
 
 
-def random_episode(env: IsolatedGridEnv | TeamGridEnv, rm: RewardMachine, seed: int,
+def random_episode(env: TeamGridEnv, rm: RewardMachine, seed: int,
                    steps: int, sequential: bool) -> tuple[TensorDictBase, str]:
     """A random-action episode of ``env``; its events, each with the RM state it leads to."""
     env.set_seed(seed)
@@ -76,12 +78,22 @@ def random_team_episode(m: GridMap, global_rm: RewardMachine, seed: int, steps: 
 
 
 def isolated_episode(m: GridMap, local_rm: RewardMachine, seed: int, steps: int) -> None:
-    env = IsolatedGridEnv(m, 1, 1)
-    roll, events = random_episode(env, local_rm, seed, steps, sequential=False)
+    """A2 alone, its RM tracked by :class:`RewardMachineTransform` (the training path)."""
+    env = TransformedEnv(IsolatedGridEnv(m, 1, 1), RewardMachineTransform(local_rm))
+    env.set_seed(seed)
+    torch.manual_seed(seed)
+    roll = env.rollout(steps)
+    props = env.base_env.propositions
+    events = [f"t={t} {_fmt(bits_to_label(bits, props))} -> {local_rm.states[u]}"
+              for t, (bits, u) in enumerate(zip(roll["next", "label"][0].tolist(),
+                                                roll["next", "rm_state"][0].tolist(),
+                                                strict=True), start=1) if bits]
     done = bool(roll["next", "subtask_done"][0, -1])
+    reward = float(roll["next", "reward"].sum())
     print(f"A2 alone, teammates simulated ({roll.shape[-1]} steps, seed {seed}, "
-          f"sub-task {'done' if done else 'not done'}); propositions {env.propositions}:")
-    print(events)
+          f"sub-task {'done' if done else 'not done'}, RM reward {reward:g}); "
+          f"propositions {props}:")
+    print("  " + ("\n  ".join(events) if events else "(no event)"))
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -51,29 +51,92 @@ def _rgb(rgb: tuple[int, ...], alpha: float = 1.0) -> tuple[float, ...]:
 
 
 def load_run(run_dir: Path) -> tuple[GridMap, dict[str, Any]]:
-    """The map and the ``last_eval.json`` episode of a run directory."""
+    """The map and the ``last_eval.json`` episode of a run directory. Whatever the file
+    holds, a problem is one ReplayError naming the file: the episode returned has every
+    field the panels read (positions on the map, an RM state of each agent's RM per step,
+    labels and flags where given), of the right types and lengths."""
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise ReplayError(f"no such run directory: {run_dir}")
     path = run_dir / "last_eval.json"
     if not path.is_file():
         raise ReplayError(f"{path} not found (the run has not been evaluated yet?)")
-    try:
-        episode = json.loads(path.read_text())
-    except json.JSONDecodeError as err:
-        raise ReplayError(f"{path}: invalid JSON ({err})") from None
+
+    def read(file: Path) -> Any:
+        try:
+            return json.loads(file.read_bytes().decode("utf-8"))  # JSON: \r is whitespace
+        except OSError as err:
+            raise ReplayError(f"{file}: cannot read: {err.strerror or err}") from None
+        except UnicodeDecodeError as err:
+            raise ReplayError(f"{file}: not UTF-8 text (byte {err.object[err.start]:#04x} at "
+                              f"offset {err.start})") from None
+        except json.JSONDecodeError as err:
+            raise ReplayError(f"{file}: invalid JSON ({err})") from None
+        except RecursionError:
+            raise ReplayError(f"{file}: invalid JSON (nested too deeply)") from None
+        except ValueError as err:  # an integer past int()'s digit limit
+            raise ReplayError(f"{file}: invalid JSON ({err})") from None
+
+    def bad(what: str) -> ReplayError:
+        return ReplayError(f"{path}: {what}")
+
+    def ints(value: Any) -> bool:
+        return isinstance(value, list) and all(
+            isinstance(v, int) and not isinstance(v, bool) for v in value)
+
+    def strings(value: Any) -> bool:
+        return isinstance(value, list) and all(isinstance(v, str) for v in value)
+
+    episode = read(path)
+    if not isinstance(episode, dict):
+        raise bad("expected a JSON object (an episode)")
     if not episode.get("positions"):
-        raise ReplayError(f"{path}: no recorded positions")
+        raise bad("no recorded positions")
     task = episode.get("task")
     config = run_dir / "config.json"
     if config.is_file():
-        task = json.loads(config.read_text()).get("task", task)
+        saved = read(config)
+        task = saved.get("task", task) if isinstance(saved, dict) else task
     if task is None:
-        raise ReplayError(f"{config} not found and {path} names no task")
+        raise bad(f"names no task, and there is no {config}")
+    if not isinstance(task, str):
+        raise bad(f"the task must be a map name, got {type(task).__name__}")
     try:
-        return get_map(task), episode
+        m = get_map(task)
     except ValueError as err:
-        raise ReplayError(str(err)) from None
+        raise bad(f"task {task[:80]!r}: {err}") from None
+    positions, rms = episode["positions"], episode.get("rms")
+    if not isinstance(positions, list) or not all(
+            isinstance(row, list) and len(row) == m.n_agents
+            and all(ints(p) and len(p) == 2 and 0 <= p[0] < m.height and 0 <= p[1] < m.width
+                    for p in row) for row in positions):
+        raise bad(f"positions must be a list of steps, each a [row, col] on the "
+                  f"{m.height}x{m.width} map {task!r} for each of its {m.n_agents} agents")
+    if not isinstance(rms, list) or not all(
+            isinstance(rm, dict) and strings(rm.get("states")) and rm["states"] for rm in rms):
+        raise bad("rms must be a list of RMs, each with its list of state names")
+    states = episode.get("rm_states")
+    if not isinstance(states, list) or len(states) < len(positions) or not all(
+            ints(row) and len(row) == len(rms)
+            and all(0 <= u < len(rm["states"]) for u, rm in zip(row, rms, strict=True))
+            for row in states):
+        raise bad(f"rm_states must hold, for each of the {len(positions)} steps, a state "
+                  f"index of each of the {len(rms)} RMs")
+    labels, flags, names = (episode.get(k) for k in ("labels", "flags", "flag_names"))
+    if labels is not None and not (isinstance(labels, list) and all(map(strings, labels))):
+        raise bad("labels must be a list of steps, each a list of proposition names")
+    if names is not None and not strings(names):
+        raise bad("flag_names must be a list of names")
+    if flags is not None and not (isinstance(flags, list) and all(
+            isinstance(row, list) and len(row) >= len(names or ())
+            and all(isinstance(f, (bool, int, float)) for f in row) for row in flags)):
+        raise bad("flags must be a list of steps, each a value per flag name")
+    for key in ("step", "steps"):
+        if not isinstance(episode.get(key, 0), (int, float, type(None))):
+            raise bad(f"{key} must be a number of steps")
+    if not isinstance(episode.get("success", False), (bool, int, float, type(None))):
+        raise bad("success must be true or false")
+    return m, episode
 
 
 def frames(n_steps: int, every: int | None = None) -> list[int]:

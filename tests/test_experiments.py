@@ -228,3 +228,13 @@ def test_cli_help_lists_subcommands():
     proc = subprocess.run([sys.executable, "-m", "deeprm.experiments", "--help"], cwd=ROOT,
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and "paper" in proc.stdout and "scale" in proc.stdout
+
+
+def test_cli_exits_2_when_every_run_failed(tmp_path, capsys):
+    args = ["scale", "--maps", "rendezvous-25x2", "--modes", "provided", "global", "--steps",
+            "400", "--jobs", "1", "--out", str(tmp_path), "--set", "lr=-1.0"]
+    assert cli(args) == 2  # settled without a worker: --lr must be positive
+    out, err = capsys.readouterr()
+    assert "2 runs in" in out and "2 failed" in out
+    assert "python -m deeprm.experiments: error: every run failed (2 of 2)" in err
+    assert (tmp_path / "scale.md").is_file()  # the table is still written

@@ -59,7 +59,7 @@ def test_global_rm_learnt_printed_and_projected(monkeypatch, capsys):
 
 
 def test_global_rm_that_cannot_be_projected_keeps_trivial_rms(capsys):
-    """ThreeButtons' random team episodes give ``u0 -g-> uA`` (README, Results): A2's and A3's
+    """ThreeButtons' random team episodes give ``u0 -g-> uA`` (docs/benchmarks.md): A2's and A3's
     projections would start in uA. The run keeps trivial RMs and says why; its one state
     count took milliseconds, so no count line is printed."""
     assert initial.SHOW_COUNT_S >= 1.0

@@ -132,10 +132,13 @@ def test_pending_waits_past_a_deadline_until_closed():
 
 
 def test_learn_keeps_to_its_budget_for_all_counts():
-    inducer = Inducer(TRUTH.propositions, slice_conflicts=1)
-    inducer.add(TRACES)
+    """A budget far below what the RM needs (rand-10-s1: tens of seconds) ends the call at
+    the budget, whatever the machine's speed."""
+    truth = random_rm(10, 9, seed=1)
+    inducer = Inducer(truth.propositions, slice_conflicts=1)
+    inducer.add(rm_walk_traces(truth, 500, seed=1))
     t0 = time.perf_counter()
-    res = inducer.learn(budget=0.5)  # the 6 states take longer
+    res = inducer.learn(budget=0.5)
     assert res.status == "timeout" and res.rm is None
     assert sum(c.seconds for c in res.calls) < 3.0  # the deadline, not the work, ended it
     assert time.perf_counter() - t0 < 10

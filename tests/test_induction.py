@@ -1,6 +1,8 @@
 """RM induction with clingo: traces, minimality, counterexamples, timeouts, noise, global."""
 
 import json
+import pickle
+import tracemalloc
 from dataclasses import replace
 
 import pytest
@@ -10,9 +12,9 @@ from deeprm.induction.collect import collect_isolated
 from deeprm.induction.global_rm import learn_global
 from deeprm.induction.inducer import Inducer, learn_rm
 from deeprm.induction.synthetic import random_rm, rm_walk_traces
-from deeprm.induction.traces import TraceError, TraceSet, misfits, strip_empty
+from deeprm.induction.traces import TraceError, TraceSet, as_trace, misfits, strip_empty
 from deeprm.induction.tree import build_tree
-from deeprm.rm import equivalent, task_rms
+from deeprm.rm import Edge, RewardMachine, equivalent, task_rms
 from deeprm.tasks import local_propositions
 
 TB_GLOBAL, TB_LOCAL = task_rms("three-buttons", 3)
@@ -32,6 +34,58 @@ def test_add_goal_adds_every_strict_prefix():
     assert len(ts.goal) == 1 and len(ts.incomplete) == 6  # the empty trace and 5 prefixes
     assert tuple(map(frozenset, A3_GOAL[:3])) in ts.incomplete
     assert not ts.add_goal(A3_GOAL) and not ts.add_incomplete(A3_GOAL[:2])  # de-duplicated
+
+
+def test_a_long_goal_trace_keeps_its_prefixes_implicit(tmp_path):
+    # every strict prefix of a goal trace is an incomplete example, but they are not stored
+    # one tuple each: a goal trace of n labels took memory ~n**2 (30,000: MemoryError)
+    n = 30_000
+    labels = [["a"] if t % 2 else [] for t in range(n - 1)] + [["g"]]
+    path = tmp_path / "long.jsonl"
+    path.write_text(json.dumps({"outcome": "goal", "labels": labels}) + "\n"
+                    + json.dumps({"outcome": "incomplete", "labels": labels[:7]}) + "\n"
+                    + json.dumps({"outcome": "incomplete", "labels": [["g"], ["a"]]}) + "\n")
+    tracemalloc.start()
+    try:
+        ts = TraceSet.load(path)
+        assert len(ts) == 1 + n + 1 and len(ts.incomplete) == n + 1  # a prefix: nothing new
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 100 * 2**20, f"{peak / 2**20:.0f} MiB to load one goal trace"
+    goal = as_trace(labels)
+    assert ts.goal == {goal} and goal not in ts.incomplete
+    assert goal[:12_345] in ts.incomplete and goal[:0] in ts.incomplete
+    assert goal[:3] + (frozenset({"g"}),) not in ts.incomplete
+    back = pickle.loads(pickle.dumps(ts))  # flat: no recursion per label
+    assert back == ts and len(back) == len(ts)
+    reach_g = RewardMachine(("a", "g"), ("u0", "uA"), "u0", "uA", (Edge("u0", "uA", "g"),))
+    assert misfits(reach_g, ts) == ([], [as_trace([["g"], ["a"]])])
+    reach_a = RewardMachine(("a", "g"), ("u0", "uA"), "u0", "uA", (Edge("u0", "uA", "a"),))
+    assert misfits(reach_a, TraceSet(None, set(), {goal[:3], goal[:1]})) == ([], [goal[:3]])
+
+
+def test_trace_sets_behave_as_sets_of_tuples():
+    ts = TraceSet()
+    ts.add_goal([["a"], ["b"], ["c"]])
+    ts.add_incomplete([["b"]])
+    ts.add_incomplete([["a"], ["c"]])
+    a, b, c = (frozenset(x) for x in "abc")
+    want = {(), (a,), (a, b), (b,), (a, c)}
+    assert ts.incomplete == want and want == ts.incomplete and len(ts.incomplete) == 5
+    assert set(ts.incomplete) == want and ts.goal | ts.incomplete == want | {(a, b, c)}
+    assert not ts.goal & ts.incomplete and ts.incomplete - {(), (b,)} == {(a,), (a, b), (a, c)}
+    assert [t for o, t in ts if o == "incomplete"] == [(), (a,), (b,), (a, b), (a, c)]
+    copy = ts.copy()
+    copy.incomplete.discard((a,))
+    copy.incomplete.discard((a, b))
+    assert (a,) in ts.incomplete and copy.incomplete == want - {(a,), (a, b)}
+    assert copy.observed == ("a", "b", "c") and len(copy) == len(ts) - 2
+    copy.add_goal([["a"], ["b"], ["d"]])  # its prefixes are incomplete again
+    assert copy.incomplete == want | {(a, b)}
+    assert TraceSet(None, {(a,)}, {(), (b,)}).incomplete == {(), (b,)}
+    assert TraceSet.loads(ts.dumps()) == ts
+    assert pickle.loads(pickle.dumps(copy)) == copy and list(copy) == list(copy.copy())
 
 
 def test_jsonl_round_trip(tmp_path):
@@ -55,6 +109,45 @@ def test_bad_trace_files(tmp_path, line, message):
     path.write_text('{"outcome": "incomplete", "labels": [[]]}\n' + line + "\n")
     with pytest.raises(TraceError, match=message.replace("(", r"\(").replace("[", r"\[")):
         TraceSet.load(path, propositions=["bg", "a3br", "a3lr", "br"])
+
+
+BAD_TRACE_FILES = [  # (content, the TraceError's start after the file's name)
+    (b'{"outcome": "goal", "labels": ' + b"[" * 100_000 + b"]" * 100_000 + b"}",
+     ":2: not valid JSON: nested too deeply"),
+    (b'{"outcome": "goal", "labels": [[]], "x": 1' + b"0" * 5000 + b"}",
+     ":2: not valid JSON: Exceeds the limit"),
+    (b'{"outcome": "goal", "labels": [["bg"], ["a3\xe9r"]]}', ":2: not UTF-8 text (byte 0xe9 at"),
+    (b'{"outcome": "goal", "labels": [["bg"], ["a3 br"]]}',
+     ":2: label 1 has an invalid proposition name 'a3 br'"),
+    (b'{"outcome": "goal", "labels": [["9lives"]]}',
+     ":2: label 0 has an invalid proposition name '9lives'"),
+    (b'{"outcome": "goal", "labels": [["x\\u2028y"]]}',
+     ":2: label 0 has an invalid proposition name 'x\\u2028y'"),
+    (b'{"outcome": ' + b"[" * 50 + b"]" * 50 + b', "labels": []}',
+     ":2: outcome must be 'goal' or 'incomplete', got [[[...]]]"),
+]
+
+
+@pytest.mark.parametrize("content, message", BAD_TRACE_FILES)
+def test_bad_trace_files_are_one_trace_error_naming_file_and_line(tmp_path, content, message):
+    path = tmp_path / "t.jsonl"
+    path.write_bytes(b'{"outcome": "incomplete", "labels": [[]]}\n' + content + b"\n")
+    with pytest.raises(TraceError) as err:
+        TraceSet.load(path)
+    assert str(err.value).startswith(f"{path}{message}"), str(err.value)[:300]
+    assert len(str(err.value)) < 400
+    assert cli([str(path)]) == 2  # python -m deeprm.induction: one error line, exit 2
+
+
+@pytest.mark.parametrize("seconds", ["nan", "inf", "-inf"])
+def test_cli_refuses_a_timeout_that_is_not_a_positive_number(tmp_path, capsys, seconds):
+    path = tmp_path / "t.jsonl"
+    path.write_text('{"outcome": "goal", "labels": [["a"]]}\n')
+    with pytest.raises(SystemExit) as exit_:
+        cli([str(path), f"--timeout={seconds}"])
+    assert exit_.value.code == 2
+    assert f"--timeout: must be a positive, finite number of seconds, got {seconds!r}" in \
+        capsys.readouterr().err
 
 
 def test_prefix_tree_strips_empty_labels_and_shares_prefixes():

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -10,6 +13,8 @@ from deeprm.envs.generate import check_solvable
 from deeprm.envs.mapfile import MapError, format_map, load_map, parse_map
 from deeprm.envs.named import NAMED_MAPS, get_map, map_names
 from deeprm.envs.render import draw_map
+
+ROOT = Path(__file__).resolve().parents[1]
 
 # The spec's ThreeButtons picture (shared/spec/environments.md), "row k" prefixes removed.
 SPEC_THREE_BUTTONS = """\
@@ -195,6 +200,58 @@ def test_good_variants_of_the_bad_maps_parse() -> None:
     m = parse_map("\n".join(RV), name="rv")
     assert (m.name, m.starts, m.rendezvous) == ("rv", ((0, 0), (0, 3)), (2, 1))
     assert m.goals == ((3, 3), (3, 0))
+
+
+UNREACHABLE = {  # (text, line, col, problem): each a valid map but for one leg no one walks
+    "G walled in": (edit(edit(TB, 10, cells(TB[9], c8="#")).splitlines(), 11,
+                         cells(TB[10], c9="#")), 10, 19,
+                    "A1 cannot reach the goal G (8, 9) from the yellow button (0, 2)"),
+    "yellow behind A1's red door": (
+        edit(edit(TB, 2, cells(TB[1], c1="r")).splitlines(), 3, cells(TB[2], c0="r", c1="r")),
+        2, 5, "A1 cannot reach the yellow button (0, 2) from its start (0, 0) with its door "
+              "closed"),
+    "red cut off from green": (
+        edit(edit(TB, 7, cells(TB[6], c9="#")).splitlines(), 8, cells(TB[7], c8="#")), 8, 19,
+        "A2 cannot reach the red button (6, 9) from the green button (5, 6)"),
+    "W walled off": (edit(edit(edit(RV, 3, ". # . .").splitlines(), 4, "# W # .").splitlines(),
+                          5, ". # . ."), 4, 3,
+                     "agent 1 cannot reach the rendezvous cell W (2, 1) from its start (0, 0)"),
+    "a goal walled off": (edit(edit(RV, 4, ". W . #").splitlines(), 5, ". . # ."), 6, 1,
+                          "agent 1 cannot reach its goal (3, 3) from the rendezvous cell W"),
+}
+
+
+@pytest.mark.parametrize("case", UNREACHABLE)
+def test_maps_whose_task_cannot_be_done_are_rejected_with_the_reason(case, tmp_path) -> None:
+    text, line, col, problem = UNREACHABLE[case]
+    path = tmp_path / "my.map"
+    path.write_text(text)
+    with pytest.raises(MapError) as err:
+        get_map(str(path))  # train.py --task my.map: a ValueError, one clear line
+    e = err.value
+    assert isinstance(e, ValueError) and problem in e.problem, str(e)
+    assert (e.source, e.line, e.col) == (str(path), line, col), str(e)
+    assert str(e).startswith(f"{path}:{line}:{col}: not solvable: ")
+
+
+def test_loading_and_checking_a_map_needs_no_torch(tmp_path) -> None:
+    path = tmp_path / "my.map"
+    path.write_text(UNREACHABLE["G walled in"][0])
+    code = ("import sys\nfrom deeprm.envs.named import get_map\nget_map('rendezvous-10')\n"
+            f"try:\n get_map({str(path)!r})\nexcept ValueError as e:\n print(e)\n"
+            "print('torch' in sys.modules)")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                          text=True, timeout=120)
+    assert proc.stdout.splitlines()[-1] == "False" and "not solvable" in proc.stdout, \
+        proc.stdout + proc.stderr
+
+
+def test_map_files_that_are_not_utf8_name_the_file_and_line(tmp_path) -> None:
+    path = tmp_path / "latin1.map"
+    path.write_bytes("\n".join(TB).replace("# 3 .", "# 3 \xe9", 1).encode("latin-1"))
+    with pytest.raises(MapError) as err:
+        get_map(str(path))
+    assert str(err.value) == f"{path}:2:19: not UTF-8 text (byte 0xe9)"
 
 
 THREE_BUTTONS_DRAWN = """\

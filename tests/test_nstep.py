@@ -14,12 +14,13 @@ from deeprm.modules.qrm import qrm_targets, qrm_targets_n
 from deeprm.rm import RewardMachine
 from deeprm.rm.library import task_rms
 from deeprm.rm.tensor import TensorRM, bits_to_label
+from deeprm.training.initial import no_rm
 from deeprm.training.qlearners import DeepQ
 
 A2 = task_rms("three-buttons", 3)[1][1]  # u0 -by-> u1 -bg-> u2 -a2br-> u3 -br-> uA, back edge
 
 
-def reference(rm: RewardMachine, q_next, labels, steps, terminated, gamma, final_on_done):
+def reference(rm: RewardMachine, q_next, labels, steps, terminated, gamma):
     """Plain Python: from each u walk the first k labels; gamma^j on entering uA at step j;
     bootstrap gamma^k max Q(s_{t+k}, u_k) unless uA was reached or the env terminated."""
     out = []
@@ -31,8 +32,6 @@ def reference(rm: RewardMachine, q_next, labels, steps, terminated, gamma, final
                 if stop:
                     break
                 v2 = rm.delta_u(v, bits_to_label(row_labels[j], rm.propositions))
-                if final_on_done and terminated[b] and j == steps[b] - 1:
-                    v2 = rm.uA
                 if v2 == rm.uA:
                     ret += gamma ** j
                     stop = True
@@ -44,20 +43,29 @@ def reference(rm: RewardMachine, q_next, labels, steps, terminated, gamma, final
     return out
 
 
-@pytest.mark.parametrize("final_on_done", [False, True])
-def test_nstep_targets_equal_reference_for_every_u(final_on_done):
+@pytest.mark.parametrize("rm", ["A2", "none"])
+def test_nstep_targets_equal_reference_for_every_u(rm):
+    """A2, and the no-RM baseline ``u0 -done-> uA``, whose done bit is on the label of the
+    step where the env terminated."""
     torch.manual_seed(1)
-    trm, b, n = TensorRM(A2), 256, 4
+    rm = A2 if rm == "A2" else no_rm(A2.propositions)
+    trm, b, n = TensorRM(rm), 256, 4
     # labels drawn from the RM's events and the empty label, so chains of edges occur
     events = torch.tensor([0, 0, 1, 2, 4, 8, 16])
     labels = events[torch.randint(0, len(events), (b, n))]
     steps = torch.randint(1, n + 1, (b,))
     terminated = (torch.rand(b) < 0.3) & (steps < n)  # an env's end cuts the window
+    if "done" in rm.propositions:
+        last = torch.arange(n)[None] == (steps - 1)[:, None]
+        labels = labels | ((last & terminated[:, None]).long()
+                           << rm.propositions.index("done"))
     q_next = torch.randn(b, trm.n_states, 5)
-    got = qrm_targets_n(trm, q_next, labels, steps, terminated, 0.9, final_on_done)
-    want = reference(A2, q_next.tolist(), labels.tolist(), steps.tolist(),
-                     terminated.tolist(), 0.9, final_on_done)
+    got = qrm_targets_n(trm, q_next, labels, steps, terminated, 0.9)
+    want = reference(rm, q_next.tolist(), labels.tolist(), steps.tolist(),
+                     terminated.tolist(), 0.9)
     torch.testing.assert_close(got, torch.tensor(want))
+    if rm is not A2:
+        return
     # a chain within one window: from u1, bg then a2br then br pays 0.9^2 at step 2
     chain = torch.tensor([[2, 4, 16, 0]])
     t = qrm_targets_n(trm, torch.zeros(1, trm.n_states, 5), chain, torch.tensor([4]),
@@ -72,16 +80,15 @@ def test_one_step_equals_qrm_targets():
     labels = torch.randint(0, 32, (b,))
     terminated = torch.rand(b) < 0.2
     q_next = torch.randn(b, trm.n_states, 5)
-    for fod in (False, True):
-        one = qrm_targets(trm, q_next, labels, terminated, 0.9, fod)
-        n1 = qrm_targets_n(trm, q_next, labels[:, None], torch.ones(b, dtype=torch.long),
-                           terminated, 0.9, fod)
-        torch.testing.assert_close(one, n1)
+    one = qrm_targets(trm, q_next, labels, terminated, 0.9)
+    n1 = qrm_targets_n(trm, q_next, labels[:, None], torch.ones(b, dtype=torch.long),
+                       terminated, 0.9)
+    torch.testing.assert_close(one, n1)
 
 
 def test_window_cuts_at_episode_ends_and_survives_a_checkpoint():
     cfg = dataclasses.replace(Config(), n_step=3, buffer_size=100, learning_starts=10**9)
-    q = DeepQ(cfg, 5, 5, TensorRM(A2), False, torch.device("cpu"))
+    q = DeepQ(cfg, 5, 5, TensorRM(A2), torch.device("cpu"))
     # two envs; env 0's episode ends after t=1 (done), env 1 never ends; obs encode t
     ends = [[False, False], [True, False], [False, False], [False, False], [False, False]]
     for t, done in enumerate(ends):
@@ -101,7 +108,7 @@ def test_window_cuts_at_episode_ends_and_survives_a_checkpoint():
     assert stored["terminated"].tolist() == [True, False, True, False, False, False]
     assert stored["next", "observation"][:, 0].tolist() == [2, 3, 2, 4, 5, 5]
     # a resumed learner holds the same window: the next n-step transition is the same
-    r = DeepQ(cfg, 5, 5, TensorRM(A2), False, torch.device("cpu"))
+    r = DeepQ(cfg, 5, 5, TensorRM(A2), torch.device("cpu"))
     r.load_state_dict(saved)
     assert len(r.window) == 2 and r.window[-1]["observation"][0, 0] == 2
 

@@ -16,12 +16,13 @@ from deeprm.rm import RewardMachine
 from deeprm.rm.library import task_rms
 from deeprm.rm.tensor import TensorRM, bits_to_label
 from deeprm.training.agent import AgentRun
-from deeprm.training.qlearners import TabularQ
+from deeprm.training.initial import no_rm
+from deeprm.training.qlearners import DeepQ, TabularQ
 
 A2 = task_rms("three-buttons", 3)[1][1]  # u0 -by-> u1 -bg-> u2 -a2br-> u3 -br-> uA, back edge
 
 
-def reference_targets(rm: RewardMachine, q_next, labels, terminated, gamma, final_on_done):
+def reference_targets(rm: RewardMachine, q_next, labels, terminated, gamma):
     """Plain-Python QRM targets: for each transition and each RM state u."""
     out = []
     for b, bits in enumerate(labels):
@@ -29,8 +30,6 @@ def reference_targets(rm: RewardMachine, q_next, labels, terminated, gamma, fina
         row = []
         for u in rm.states:
             u2 = rm.delta_u(u, label)
-            if final_on_done and terminated[b]:
-                u2 = rm.uA
             r = 1.0 if (u2 == rm.uA and u != rm.uA) else 0.0
             stop = u2 == rm.uA or terminated[b]
             v = 0.0 if stop else max(q_next[b][rm.index(u2)])
@@ -39,19 +38,27 @@ def reference_targets(rm: RewardMachine, q_next, labels, terminated, gamma, fina
     return out
 
 
-@pytest.mark.parametrize("final_on_done", [False, True])
-def test_targets_equal_reference_for_every_u(final_on_done):
+@pytest.mark.parametrize("rm", ["A2", "none"])
+def test_targets_equal_reference_for_every_u(rm):
+    """A2, and the no-RM baseline ``u0 -done-> uA`` whose labels carry the env's done bit
+    (so uA is reached exactly where the env terminated)."""
     torch.manual_seed(0)
-    trm = TensorRM(A2)
+    rm = A2 if rm == "A2" else no_rm(A2.propositions)
+    trm = TensorRM(rm)
     b = 64
     labels = torch.randint(0, 1 << len(A2.propositions), (b,))
     labels[:5] = torch.tensor([0, 1, 2, 4, 16])  # nothing, by, bg, a2br, br
     terminated = torch.rand(b) < 0.2
+    if "done" in rm.propositions:
+        labels = labels | (terminated.long() << rm.propositions.index("done"))
     q_next = torch.randn(b, trm.n_states, 5)
-    got = qrm_targets(trm, q_next, labels, terminated, 0.9, final_on_done)
-    want = reference_targets(A2, q_next.tolist(), labels.tolist(), terminated.tolist(), 0.9,
-                             final_on_done)
+    got = qrm_targets(trm, q_next, labels, terminated, 0.9)
+    want = reference_targets(rm, q_next.tolist(), labels.tolist(), terminated.tolist(), 0.9)
     torch.testing.assert_close(got, torch.tensor(want))
+    if "done" in rm.propositions:  # from u0: 1 where terminated, else 0.9 max Q(s', u0)
+        v0 = q_next[:, 0].max(-1).values
+        torch.testing.assert_close(got[:, 0], torch.where(terminated, 1.0, 0.9 * v0))
+        return
     # entering uA pays 1 and stops bootstrapping: u3 with label br
     u3 = A2.index("u3")
     br = torch.tensor([1 << A2.propositions.index("br")])
@@ -117,7 +124,7 @@ def test_transfer_keeps_surviving_states(kind):
 def test_tabular_update_is_alpha_step_for_every_state():
     cfg = Config(agent="tabular", alpha=0.5, gamma=0.9)
     trm = TensorRM(A2)
-    tab = TabularQ(cfg, 10, 10, trm, final_on_done=False, device=torch.device("cpu"))
+    tab = TabularQ(cfg, 10, 10, trm, device=torch.device("cpu"))
     tab.q.fill_(1.0)
     bg = 1 << A2.propositions.index("bg")
     batch = TensorDict({"observation": torch.tensor([[0, 0]]), "action": torch.tensor([2]),
@@ -135,14 +142,16 @@ def test_rm_change_rebuilds_heads_and_keeps_replay():
     cfg = dataclasses.replace(Config(task="three-buttons"), n_envs=3, learning_starts=10**9)
     m = get_map("three-buttons")
     props = A2.propositions
-    run = AgentRun(cfg, m, 1, RewardMachine.trivial(props), learn=True, final_on_done=False,
+    run = AgentRun(cfg, m, 1, RewardMachine.trivial(props), learn=True,
                    device=torch.device("cpu"), seed=0)
     for _ in range(20):
         run.step()
     assert len(run.q.replay) == 60
     assert run.q.net(torch.zeros(1, 2, dtype=torch.long)).shape == (1, 2, 5)
     by, bg = 1 << props.index("by"), 1 << props.index("bg")
-    run.traces = [[by], [by, bg], []]
+    run.tracker.load_state({"u": run.tracker.rm_state.clone(),  # the envs' traces so far
+                            "trace": torch.tensor([[by, 0], [by, bg], [0, 0]]),
+                            "len": torch.tensor([1, 2, 0])})
     run.set_rm(A2)
     assert run.q.net(torch.zeros(1, 2, dtype=torch.long)).shape == (1, A2.n_states, 5)
     assert len(run.q.replay) == 60  # labels, not RM states: still valid
@@ -157,7 +166,7 @@ def test_epsilon_restarts_on_an_rm_change_only_if_asked(restart):
     cfg = dataclasses.replace(Config(task="three-buttons"), n_envs=2, learning_starts=10**9,
                               eps_decay=100, eps_restart=restart)
     run = AgentRun(cfg, get_map("three-buttons"), 1, RewardMachine.trivial(A2.propositions),
-                   learn=True, final_on_done=False, device=torch.device("cpu"), seed=0)
+                   learn=True, device=torch.device("cpu"), seed=0)
     assert run.epsilon == cfg.eps_start  # no goal trace yet: explore fully
     run.set_rm(A2)
     for _ in range(100):
@@ -166,3 +175,42 @@ def test_epsilon_restarts_on_an_rm_change_only_if_asked(restart):
     run.set_rm(RewardMachine.trivial(A2.propositions))
     assert run.epsilon == pytest.approx(cfg.eps_start if restart else cfg.eps_end)
 
+
+
+@pytest.mark.parametrize("tau", [0.0, 0.25])
+def test_target_parameters_follow_torchrl_updaters(tau):
+    """Hard copies every ``target_update`` gradient steps (clocked over the whole run, so a
+    relearn keeps the schedule), or Polyak averaging with ``--tau``."""
+    cfg = dataclasses.replace(Config(), learning_starts=1, batch_size=8, target_update=3,
+                              tau=tau)
+    q = DeepQ(cfg, 5, 5, TensorRM(A2), torch.device("cpu"))
+    batch = TensorDict({"observation": torch.zeros(8, 2, dtype=torch.long),
+                        "action": torch.zeros(8, dtype=torch.long),
+                        "label": torch.zeros(8, dtype=torch.long),
+                        "terminated": torch.zeros(8, dtype=torch.bool),
+                        "done": torch.zeros(8, dtype=torch.bool),
+                        "next": {"observation": torch.ones(8, 2, dtype=torch.long)}}, [8])
+
+    def flat(params) -> torch.Tensor:
+        return torch.cat([p.detach().flatten() for p in params.values(True, True)])
+
+    for step in range(1, 7):
+        target_before = flat(q.loss.target_value_network_params)
+        q.observe(batch, step)
+        online, target = flat(q.loss.value_network_params), \
+            flat(q.loss.target_value_network_params)
+        if tau:
+            torch.testing.assert_close(target, (1 - tau) * target_before + tau * online)
+        elif step % 3 == 0:
+            assert torch.equal(target, online)
+        else:
+            assert torch.equal(target, target_before) and not torch.equal(target, online)
+    if not tau:  # a relearn mid-period: the next copy still comes at gradient step 9
+        q.observe(batch, 7)
+        q.reset(TensorRM(A2))
+        q.observe(batch, 8)
+        assert not torch.equal(flat(q.loss.value_network_params),
+                               flat(q.loss.target_value_network_params))
+        q.observe(batch, 9)
+        assert torch.equal(flat(q.loss.value_network_params),
+                           flat(q.loss.target_value_network_params))

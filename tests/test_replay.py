@@ -77,3 +77,33 @@ def test_bad_paths_exit_2(tmp_path, capsys):
     proc = subprocess.run([sys.executable, "-m", "deeprm.replay", str(missing)], cwd=ROOT,
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and str(missing) in proc.stderr and not proc.stdout
+
+
+def _broken(**changes: object) -> bytes:
+    episode = {**three_buttons_episode(3), **changes}
+    return json.dumps({k: v for k, v in episode.items() if v is not None}).encode()
+
+
+BAD_EPISODES = [  # (last_eval.json's content, the error after its path)
+    (b"[]", "expected a JSON object (an episode)"),
+    (b"[" * 100_000 + b"]" * 100_000, "invalid JSON (nested too deeply)"),
+    (b'{"step": 1' + b"0" * 5000 + b"}", "invalid JSON (Exceeds the limit"),
+    (b'{"task": "three-buttons\xe9"}', "not UTF-8 text (byte 0xe9 at offset 23)"),
+    (_broken(task=5), "the task must be a map name, got int"),
+    (_broken(task="four-buttons"), "task 'four-buttons': unknown map 'four-buttons'"),
+    (_broken(positions=[[[0, 0], [0, 5], [0, 10]]] * 4), "positions must be a list of steps"),
+    (_broken(positions=[[[0, 0], [0, 5]]] * 4), "positions must be a list of steps"),
+    (_broken(rm_states=[[0, 0, 9]] * 4), "rm_states must hold, for each of the 4 steps"),
+    (_broken(rms=[{"states": []}] * 3), "rms must be a list of RMs"),
+    (_broken(labels=[[1]] * 4), "labels must be a list of steps"),
+    (_broken(flags=[[True]] * 4), "flags must be a list of steps"),
+]
+
+
+@pytest.mark.parametrize("content, message", BAD_EPISODES)
+def test_bad_episode_files_are_one_error_naming_the_file(tmp_path, capsys, content, message):
+    (tmp_path / "last_eval.json").write_bytes(content)
+    assert main([str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"replay: error: {tmp_path / 'last_eval.json'}: {message}"), err
+    assert err.count("\n") == 1 and not (tmp_path / "replay.png").exists()

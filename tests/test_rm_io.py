@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
+import warnings
 from pathlib import Path
 
 import pytest
@@ -11,6 +14,7 @@ from deeprm.rm import (
     Edge,
     RewardMachine,
     RMError,
+    RMWarning,
     detect_format,
     from_json,
     from_original,
@@ -25,6 +29,7 @@ from deeprm.rm import (
 )
 from deeprm.rm.library import rendezvous_global, task_rms, three_buttons_local
 
+ROOT = Path(__file__).resolve().parents[1]
 A2 = three_buttons_local(1)
 ROUND_TRIP = [*task_rms("three-buttons", 3)[1], task_rms("three-buttons", 3)[0]] + [
     rendezvous_global(n) for n in (2, 3)
@@ -209,7 +214,7 @@ EDGES = GOOD["edges"]
 BAD_JSON = [
     ('{"propositions": [\n "a",\n}', "a.json:3: invalid JSON: Expecting value"),
     ("{}", "a.json: missing key 'propositions'"),
-    ("[1]", "a.json: expected an object with keys"),
+    ("[1]", "a.json: JSON of the wrong shape: expected an object with keys"),
     (_json(final=None), "a.json: missing key 'final'"),
     (_json(comment="x"), "a.json: comment: unknown key 'comment'"),
     (_json(states="u0 uA"), "a.json: states: expected a list of strings"),
@@ -269,3 +274,61 @@ def test_original_with_fixed_propositions() -> None:
     )
     rm = from_original(text.replace("bgg", "bg"), propositions=A2.propositions)
     assert rm.propositions == A2.propositions and rm.accepts([{"by"}, {"bg"}])
+
+
+HEAD_JSON = '{"propositions": ["a"], "states": ["u0", "uA"], "final": "uA", "edges": [], '
+BAD_FILES = [  # (file name, content, the error's start): each the loader's own RMError
+    ("deep.json", HEAD_JSON + '"initial": ' + "[" * 100_000 + "]" * 100_000 + "}",
+     "deep.json: invalid JSON: nested too deeply"),
+    ("huge.json", HEAD_JSON + '"initial": 1' + "0" * 5000 + "}",
+     "huge.json: invalid JSON: a number too large"),
+    ("list.json", '[{"propositions": ["a"]}]\n',
+     "list.json: JSON of the wrong shape: expected an object with keys propositions, states, "
+     "initial, final, edges, got a list"),
+    ("null.json", "null\n", "null.json: JSON of the wrong shape: expected an object"),
+    ("deep-edge.json", _json(edges=[{"src": [[[[["u0"]]]]], "dst": "uA", "formula": ["by"]}]),
+     "deep-edge.json: edges[0].src: expected a state name, got [[[[...]]]]"),
+    ("huge.orig", "0\n(0, 1" + "0" * 5000 + ", 'a', 1)\n",
+     "huge.orig:2: state number 10000"),
+    ("huge-initial.orig", "1" * 5000 + "\n(0, 1, 'a', 1)\n",
+     "huge-initial.orig:1: state number 1111"),
+    ("superscript.rm", "\u00b2\n", "superscript.rm:1: expected 'key: values'"),
+    ("latin1.rm", _lines("u0 -> u1 : by").replace("u0 -> u1", "u0 -> u\xe9"),
+     "latin1.rm:5: not UTF-8 text (byte 0xe9 at column 8)"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("name", "text", "message"), BAD_FILES)
+def test_bad_files_are_one_rm_error_naming_file_and_place(tmp_path: Path, name: str, text: str,
+                                                         message: str) -> None:
+    path = tmp_path / name
+    path.write_bytes(text.encode("latin-1" if "latin1" in name else "utf-8"))
+    with pytest.raises(RMError) as err:
+        load(path)
+    assert str(err.value).startswith(str(tmp_path / message)), str(err.value)[:300]
+    assert "\n" not in str(err.value) and len(str(err.value)) < 1000
+
+
+def test_an_rm_whose_final_state_is_unreachable_is_loaded_with_a_warning(tmp_path: Path) -> None:
+    cut = tmp_path / "cut.rm"  # uA only from u2, and nothing enters u2
+    cut.write_text(_lines("u0 -> u1 : by", "u1 -> u3 : bg", "u2 -> uA : br"), encoding="utf-8")
+    with pytest.warns(RMWarning) as caught:
+        rm = load(cut)
+    assert rm.n_states == 5 and len(caught) == 1
+    assert str(caught[0].message) == (
+        f"{cut}: the final state uA cannot be reached from the initial state u0 (it reaches "
+        "only u0 u1 u3): no trace is a goal trace of this RM")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        load(tmp_path / save_a2(tmp_path))  # uA reachable: silent
+    proc = subprocess.run([sys.executable, "-m", "deeprm.rm", "show", str(cut)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and proc.stdout == to_text(rm)
+    assert proc.stderr == (f"warning: {cut}: the final state uA cannot be reached from the "
+                           "initial state u0 (it reaches only u0 u1 u3): no trace is a goal "
+                           "trace of this RM\n")
+
+
+def save_a2(folder: Path) -> str:
+    save(A2, folder / "a2.json")
+    return "a2.json"

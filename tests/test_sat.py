@@ -4,8 +4,13 @@ with it as without it."""
 
 from __future__ import annotations
 
+import os
+import signal
+import subprocess
+import sys
 import time
 from collections import Counter
+from pathlib import Path
 
 import pytest
 
@@ -18,6 +23,8 @@ from deeprm.induction.solver import Solver
 from deeprm.induction.traces import TraceSet, misfits
 from deeprm.rm import RewardMachine, equivalent
 from deeprm.rm.machine import Edge
+
+ROOT = Path(__file__).resolve().parents[1]
 
 TRUTH = random_rm(6, 7, seed=0)
 # the largest random problem of the parametrised checks: 3-6 s each, so run with `-m slow`
@@ -228,3 +235,61 @@ def test_an_unknown_full_solver_is_one_clear_error():
 def test_a_failing_subprocess_is_one_clear_error():
     with pytest.raises(RuntimeError, match=r"python -m deeprm.induction.sat\) failed"):
         sat.solve({"parent": [-1], "via": [-1], "accept": [], "events": 1})  # no "n"
+
+
+def _children(pid: int) -> list[int]:
+    """The live (not zombie) processes whose parent is ``pid`` (Linux /proc)."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if fields[0] not in "ZX" and int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state not in "ZX"  # a zombie is dead, waiting for a (maybe absent) reaper
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_solver_subprocesses_die_with_a_killed_parent(tmp_path):
+    # rand-10-s1 (benchmarks/induction.py): CaDiCaL takes over a second or two in
+    path = tmp_path / "rand-10-s1.jsonl"
+    rm_walk_traces(random_rm(10, 9, seed=1), 500, seed=1).save(path)
+    proc = subprocess.Popen([sys.executable, "-m", "deeprm.induction", str(path)], cwd=ROOT,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    stopped: list[int] = []
+    try:
+        until = time.monotonic() + 120
+        while not stopped and time.monotonic() < until and proc.poll() is None:
+            time.sleep(0.05)
+            kids = _children(proc.pid)
+            if not kids:
+                continue
+            time.sleep(0.5)  # past its start-up
+            # stopped, a child cannot die of its next write to the dead parent's pipe (one
+            # deep in a hard cube writes nothing for many seconds); SIGKILL still ends it
+            for k in sorted(set(kids) | set(_children(proc.pid))):
+                try:
+                    os.kill(k, signal.SIGSTOP)
+                    stopped.append(k)
+                except ProcessLookupError:  # done already (a head start not needed)
+                    pass
+        assert stopped, "no solver subprocess started"
+    finally:
+        proc.kill()
+        proc.wait()
+    until = time.monotonic() + 1.0
+    while any(map(_alive, stopped)) and time.monotonic() < until:
+        time.sleep(0.02)
+    left = [k for k in stopped if _alive(k)]
+    for k in left:  # not to leave them behind whatever the outcome
+        os.kill(k, signal.SIGKILL)
+    assert not left, f"solver subprocesses {left} outlived their killed parent by 1 s"

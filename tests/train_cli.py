@@ -40,7 +40,7 @@ def cli():
 
 def train_here(*args: str) -> int:
     """train.py's ``main(parse(ARGS))`` in this process; its exit code."""
-    return cli().main(cli().parse(list(args)))
+    return cli().main(cli().parse(list(args)), cli().given_fields(list(args)))
 
 
 def rows(run: Path) -> list[dict]:

@@ -21,8 +21,8 @@ import itertools
 
 import torch
 
-from deeprm.envs.dynamics import Dynamics, StepOut
-from deeprm.envs.grid import N_ACTIONS
+from deeprm.envs.dynamics import Dynamics
+from deeprm.envs.grid import N_ACTIONS, StepOut
 
 _MAX_ENTRIES = 1 << 22
 

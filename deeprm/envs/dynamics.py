@@ -33,22 +33,21 @@ environment, the RM is what the agents learn:
 
 from __future__ import annotations
 
-from typing import NamedTuple, Protocol
+from typing import Protocol
 
 import torch
 
-from deeprm.envs.grid import DEFAULT_SLIP
+from deeprm.envs import rendezvous, three_buttons
+from deeprm.envs.grid import DEFAULT_SLIP, StepOut, label_bits
 from deeprm.envs.layout import GridMap
+
+__all__ = ["Dynamics", "StepOut", "label_bits", "make_dynamics", "check_labelling", "TASKS",
+           "LABELLINGS", "DEFAULT_SYNC_PROB"]
 
 DEFAULT_SYNC_PROB = 0.3  # simulated teammates' events fire w.p. 0.3 per step (spec)
 LABELLINGS: tuple[str, ...] = ("gated", "physical")
-
-
-class StepOut(NamedTuple):
-    cells: torch.Tensor  # [B, N] long
-    flags: torch.Tensor  # [B, F] bool
-    label: torch.Tensor  # [B] long bitmask
-    done: torch.Tensor  # [B] bool
+# a map's task -> the module of its dynamics (Team, Isolated, PhysicalTeam, PhysicalIsolated)
+TASKS = {"three-buttons": three_buttons, "rendezvous": rendezvous}
 
 
 class Dynamics(Protocol):
@@ -69,14 +68,6 @@ class Dynamics(Protocol):
     ) -> StepOut: ...
 
 
-def label_bits(events: list[torch.Tensor]) -> torch.Tensor:
-    """Stack ``[B]`` bool event tensors (in proposition order) into one ``[B]`` bitmask."""
-    out = events[0].long()
-    for k, ev in enumerate(events[1:], start=1):
-        out = out | (ev.long() << k)
-    return out
-
-
 def make_dynamics(
     m: GridMap,
     agent: int | None = None,
@@ -95,12 +86,10 @@ def make_dynamics(
         raise ValueError(f"sync_prob must be in [0, 1], got {sync_prob}")
     if agent is not None and not 0 <= agent < m.n_agents:
         raise ValueError(f"agent {agent} out of range: map {m.name!r} has {m.n_agents} agents")
-    if m.task == "three-buttons":
-        from deeprm.envs import three_buttons as mod
-    elif m.task == "rendezvous":
-        from deeprm.envs import rendezvous as mod  # type: ignore[no-redef]
-    else:
-        raise ValueError(f"unknown task {m.task!r} in map {m.name!r}")
+    mod = TASKS.get(m.task)
+    if mod is None:
+        raise ValueError(f"unknown task {m.task!r} in map {m.name!r}; tasks: "
+                         f"{', '.join(TASKS)}")
     physical = labelling == "physical"
     if agent is None:
         team = mod.PhysicalTeam if physical else mod.Team

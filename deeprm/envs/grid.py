@@ -13,6 +13,7 @@ that agent stays put if its move would land on one of the door's tiles.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import torch
 
@@ -23,6 +24,23 @@ N_ACTIONS = 5
 ACTION_NAMES = ("up", "right", "down", "left", "none")
 _DELTAS = ((-1, 0), (0, 1), (1, 0), (0, -1), (0, 0))
 DEFAULT_SLIP = 0.02  # the paper's p = 0.98 of moving as intended
+
+
+class StepOut(NamedTuple):
+    """What a pure dynamics step returns (``deeprm.envs.dynamics``)."""
+
+    cells: torch.Tensor  # [B, N] long
+    flags: torch.Tensor  # [B, F] bool
+    label: torch.Tensor  # [B] long bitmask
+    done: torch.Tensor  # [B] bool
+
+
+def label_bits(events: list[torch.Tensor]) -> torch.Tensor:
+    """Stack ``[B]`` bool event tensors (in proposition order) into one ``[B]`` bitmask."""
+    out = events[0].long()
+    for k, ev in enumerate(events[1:], start=1):
+        out = out | (ev.long() << k)
+    return out
 
 
 @dataclass(frozen=True)

@@ -30,8 +30,10 @@ trailing ``# comment`` is allowed):
 
 Agents are numbered 1..N without gaps. three-buttons needs exactly 3 agents, one ``G`` and,
 for each colour, one button and at least one door tile; rendezvous needs one ``W``, a goal
-line per agent and no buttons, doors or ``G``. Every problem raises one :class:`MapError`
-naming the source, the 1-based line and column in the file (where one applies) and the problem.
+line per agent and no buttons, doors or ``G``. The team must be able to finish the task:
+a goal, button or rendezvous cell that the agent who needs it cannot reach is an error
+(``deeprm.envs.oracle.unreachable``). Every problem raises one :class:`MapError` naming
+the source, the 1-based line and column in the file (where one applies) and the problem.
 """
 
 from __future__ import annotations
@@ -41,6 +43,7 @@ import re
 from pathlib import Path
 
 from deeprm.envs.layout import DOOR_COLOURS, Cell, GridMap
+from deeprm.rm.errors import read_text, text_lines, undecodable
 from deeprm.tasks import MAX_RENDEZVOUS_AGENTS, TASKS
 
 MIN_SIZE, MAX_SIZE = 2, 64
@@ -51,8 +54,9 @@ _CELL_CHARS = set(".#123456789YERyerGW")
 _THREE_BUTTONS_ONLY = set("YERyerG")
 
 _ROW = re.compile(r"\S( \S)*")
-_KEY = re.compile(r"(?P<key>[A-Za-z]+)(?:\s+(?P<num>\d+))?\s*:\s*(?P<value>[^#]*?)\s*(?:#.*)?")
-_COORD = re.compile(r"(\d+)\s*,\s*(\d+)")
+_KEY = re.compile(r"(?P<key>[A-Za-z]+)(?:\s+(?P<num>[0-9]+))?\s*:\s*(?P<value>[^#]*?)\s*(?:#.*)?")
+_COORD = re.compile(r"([0-9]+)\s*,\s*([0-9]+)")  # ASCII digits (\d takes any script's)
+_BIG = 10**9  # what a number of more digits reads as (int() refuses past 4300 digits)
 
 Where = tuple[int, int]  # (line, column) in the file, both 1-based
 Found = dict[str, list[tuple[Cell, Where]]]  # grid character -> its cells, in reading order
@@ -93,7 +97,7 @@ class _Parser:
 
     def read(self, text: str) -> None:
         grid_state = "before"  # -> "in" -> "after"
-        for n, raw in enumerate(text.splitlines(), start=1):
+        for n, raw in enumerate(text_lines(text), start=1):
             body = raw.strip()
             indent = len(raw) - len(raw.lstrip())
             if body and body != "#" and _ROW.fullmatch(body):
@@ -137,13 +141,13 @@ class _Parser:
             self.keys[key] = (value, at)
         elif key in ("start", "goal"):
             coord = _COORD.fullmatch(value)
-            if num is None or int(num) < 1 or not coord:
+            if num is None or _number(num) < 1 or not coord:
                 raise self.fail(f"bad '{key}' line; expected '{key} K: ROW,COL' with K >= 1", at)
-            k = int(num)
+            k = _number(num)
             if k in self.lines[key]:
                 first = self.lines[key][k][1][0]
                 raise self.fail(f"second '{key} {k}:' line (first on line {first})", at)
-            self.lines[key][k] = ((int(coord[1]), int(coord[2])), at)
+            self.lines[key][k] = ((_number(coord[1]), _number(coord[2])), at)
         else:
             raise self.fail(f"unknown key {key!r}; expected task, name, start K or goal K", at)
 
@@ -188,6 +192,18 @@ class _Parser:
         if task == "three-buttons":
             return self.three_buttons(base, found)
         return self.rendezvous(base, found)
+
+    def check_reachable(self, m: GridMap) -> None:
+        """A MapError at the cell that the agent who needs it cannot reach, if any."""
+        from deeprm.envs.oracle import unreachable  # (oracle imports this module)
+
+        why = unreachable(m)
+        if why is None:
+            return
+        problem, cell = why
+        goal_lines = {c: at for c, at in self.lines["goal"].values()}
+        at = goal_lines.get(cell) if m.task == "rendezvous" and cell != m.rendezvous else None
+        raise self.fail(f"not solvable: {problem}", at or self.cell_at(*cell))
 
     def starts(self, found: Found, walls: frozenset[Cell]) -> tuple[Cell, ...]:
         at: dict[int, tuple[Cell, Where]] = {}
@@ -263,17 +279,33 @@ class _Parser:
         return dataclasses.replace(base, rendezvous=meet[0][0], goals=ordered)
 
 
+def _number(digits: str) -> int:
+    """An agent number or coordinate; one of more than 9 digits is out of range anyway."""
+    return int(digits) if len(digits) <= 9 else _BIG
+
+
 def parse_map(text: str, name: str = "<string>", source: str | None = None) -> GridMap:
     """Parse map text (see the module docstring); ``source`` names the text in errors."""
     parser = _Parser(source if source is not None else name)
     parser.read(text)
-    return parser.build(name)
+    m = parser.build(name)
+    parser.check_reachable(m)
+    return m
 
 
 def load_map(path: str | Path) -> GridMap:
     """Read a ``.map`` file; its name is the ``name:`` line, else the file's stem."""
     path = Path(path)
-    return parse_map(path.read_text(encoding="utf-8"), name=path.stem, source=str(path))
+    try:
+        data = path.read_bytes()
+    except OSError as e:
+        raise MapError(f"cannot read map file: {e.strerror or e}", str(path)) from None
+    try:
+        text = read_text(data)
+    except UnicodeDecodeError as e:
+        line, col, byte = undecodable(data, e)
+        raise MapError(f"not UTF-8 text ({byte})", str(path), line, col) from None
+    return parse_map(text, name=path.stem, source=str(path))
 
 
 def feature_grid(m: GridMap) -> list[list[str]]:

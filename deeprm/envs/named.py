@@ -63,11 +63,16 @@ def get_map(name_or_path: str) -> GridMap:
     if generated is not None:
         return generated
     path = Path(name_or_path)
-    if path.is_file():
+    try:
+        is_file = path.is_file()
+    except (OSError, ValueError):  # a name too long for a path, a NUL in it...
+        is_file = False
+    if is_file:
         return load_map(path)
     if path.suffix == ".map" or "/" in name_or_path:
-        raise ValueError(f"no such map file: {name_or_path}")
+        raise ValueError(f"no such map file: {name_or_path[:200]}")
     raise ValueError(
-        f"unknown map {name_or_path!r}: not a named map, a generated-map name or a map file. "
+        f"unknown map {name_or_path[:200]!r}: not a named map, a generated-map name or a map "
+        "file. "
         f"Named maps: {', '.join(NAMED_MAPS)}. Generated: {', '.join(GENERATED_PATTERNS)}."
     )

@@ -10,17 +10,23 @@
   over (cell, time) with the doors' opening times. It scales to 50x50 maps and 20 agents.
   Tests check it against :func:`joint_bfs` where both run.
 * :func:`optimal_steps` picks joint BFS when the joint space is small, else structured.
+* :func:`unreachable` says why a map cannot be solved (the leg of :func:`structured` that
+  never arrives), in milliseconds and without torch: map loading rejects such maps with it.
+  (torch is imported by the searches that need it, so that this module loads without it.)
 """
 
 from __future__ import annotations
 
 import itertools
+from typing import TYPE_CHECKING
 
-import torch
-
-from deeprm.envs.dynamics import make_dynamics
-from deeprm.envs.grid import N_ACTIONS, GridTensors
+from deeprm.envs.generate import reachable
 from deeprm.envs.layout import DOOR_BLOCKS, Cell, GridMap
+
+if TYPE_CHECKING:
+    import torch
+
+    from deeprm.envs.grid import GridTensors
 
 NEVER = 10**9
 
@@ -31,6 +37,11 @@ class Unsolvable(ValueError):
 
 def joint_bfs(m: GridMap, max_states: int = 20_000_000, chunk: int = 1 << 20) -> int:
     """Fewest team steps to the goal by BFS over the joint (cells, flags) state."""
+    import torch
+
+    from deeprm.envs.dynamics import make_dynamics
+    from deeprm.envs.grid import N_ACTIONS
+
     dyn = make_dynamics(m, slip=0.0)
     n, hw = dyn.n_movers, m.height * m.width
     f = len(dyn.flag_names)
@@ -74,6 +85,8 @@ def joint_bfs(m: GridMap, max_states: int = 20_000_000, chunk: int = 1 << 20) ->
 
 
 def _unique_first(k: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    import torch
+
     uniq, inv = torch.unique(k, return_inverse=True)
     first = torch.full((uniq.numel(),), k.numel(), dtype=torch.long)
     first.scatter_reduce_(0, inv, torch.arange(k.numel()), reduce="amin")
@@ -91,6 +104,10 @@ def earliest_arrival(
     """First step ``t > t0`` (or ``t0`` if already there) at which an agent that is on
     ``start`` after step ``t0`` can be on ``target``, if the tiles of ``door`` can only be
     entered at steps ``>= door_opens``. Returns ``NEVER`` if unreachable."""
+    import torch
+
+    from deeprm.envs.grid import N_ACTIONS
+
     if start == target:
         return t0
     hw = grid.height * grid.width
@@ -117,6 +134,8 @@ def earliest_arrival(
 
 def structured(m: GridMap) -> int:
     """Fewest team steps by chaining per-agent earliest arrivals (exact; see module)."""
+    from deeprm.envs.grid import GridTensors
+
     grid = GridTensors.build(m)
     if m.task == "rendezvous":
         w = m.rendezvous
@@ -139,6 +158,36 @@ def structured(m: GridMap) -> int:
     if total >= NEVER:
         raise Unsolvable(f"map {m.name!r}: the team goal is unreachable")
     return total
+
+
+def unreachable(m: GridMap) -> tuple[str, Cell] | None:
+    """Why the team task of ``m`` cannot be done, and the cell no agent gets to; None if it
+    can. The legs of :func:`structured`, without the times: a door that opens at all is
+    open in the end, so each leg is a search over the cells, walls (and, for A1's way to
+    yellow, A1's red door, which opens only after yellow) in the way. :func:`structured`
+    raises :class:`Unsolvable` exactly when this is not None (tests check)."""
+    if m.task == "rendezvous":
+        w = m.rendezvous
+        for i, s in enumerate(m.starts):
+            if w not in reachable(m, s):
+                return f"agent {i + 1} cannot reach the rendezvous cell W {w} from its start {s}", w
+        around = reachable(m, w)
+        for i, g in enumerate(m.goals):
+            if g not in around:
+                return f"agent {i + 1} cannot reach its goal {g} from the rendezvous cell W {w}", g
+        return None
+    b, (a1, a2, a3) = m.buttons, m.starts
+    shut = [t for colour, tiles in m.doors.items() if DOOR_BLOCKS[colour] == 0 for t in tiles]
+    legs = ((1, a1, "its start", b["yellow"], "the yellow button", shut),
+            (2, a2, "its start", b["green"], "the green button", ()),
+            (2, b["green"], "the green button", b["red"], "the red button", ()),
+            (3, a3, "its start", b["red"], "the red button", ()),
+            (1, b["yellow"], "the yellow button", m.goal, "the goal G", ()))
+    for agent, src, src_name, dst, dst_name, blocked in legs:
+        if dst not in reachable(m, src, blocked):
+            closed = " with its door closed (the red door opens after yellow)" if blocked else ""
+            return f"A{agent} cannot reach {dst_name} {dst} from {src_name} {src}{closed}", dst
+    return None
 
 
 def _after(t: int) -> int:

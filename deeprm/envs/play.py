@@ -16,6 +16,7 @@ from deeprm.envs.grid import ACTION_NAMES, DEFAULT_SLIP
 from deeprm.envs.isolated_env import IsolatedGridEnv
 from deeprm.envs.layout import GridMap
 from deeprm.envs.team_env import TeamGridEnv
+from deeprm.rm.errors import read_text, text_lines, undecodable
 
 _ALIASES = {name: i for i, name in enumerate(ACTION_NAMES)}
 _ALIASES.update({name[0]: i for i, name in enumerate(ACTION_NAMES)})
@@ -29,20 +30,20 @@ class ActionsError(ValueError):
 def parse_actions(text: str, n_agents: int, source: str = "<actions>") -> list[list[int]]:
     """Parse an actions file into ``[step][agent]`` action indices."""
     steps = []
-    for lineno, raw in enumerate(text.splitlines(), start=1):
+    for lineno, raw in enumerate(text_lines(text), start=1):
         words = raw.split("#", 1)[0].split()
         if not words:
             continue
         if len(words) != n_agents:
             raise ActionsError(
                 f"{source}:{lineno}: expected {n_agents} action(s), one per agent, "
-                f"got {len(words)}: {raw.strip()!r}"
+                f"got {len(words)}: {raw.strip()[:80]!r}"
             )
         row = []
         for w in words:
             if w.lower() not in _ALIASES:
                 raise ActionsError(
-                    f"{source}:{lineno}: unknown action {w!r} "
+                    f"{source}:{lineno}: unknown action {w[:40]!r} "
                     f"(expected one of {', '.join(ACTION_NAMES)}, their initials, or 0-4)"
                 )
             row.append(_ALIASES[w.lower()])
@@ -100,9 +101,16 @@ SCRIPTS = Path(__file__).resolve().parent / "scripts"  # shipped scripted episod
 
 
 def load_actions(path: str | Path, n_agents: int) -> list[list[int]]:
+    """Read an actions file (module docstring); every problem is one ActionsError naming
+    the file and, where there is one, the line."""
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        data = p.read_bytes()
     except OSError as e:
         raise ActionsError(f"{path}: cannot read actions file: {e.strerror}") from e
+    try:
+        text = read_text(data)
+    except UnicodeDecodeError as e:
+        line, col, byte = undecodable(data, e)
+        raise ActionsError(f"{path}:{line}: not UTF-8 text ({byte} at column {col})") from None
     return parse_actions(text, n_agents, source=str(path))

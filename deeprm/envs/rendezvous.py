@@ -24,8 +24,7 @@ from __future__ import annotations
 
 import torch
 
-from deeprm.envs.dynamics import StepOut, label_bits
-from deeprm.envs.grid import DEFAULT_SLIP, GridTensors, slip_actions
+from deeprm.envs.grid import DEFAULT_SLIP, GridTensors, StepOut, label_bits, slip_actions
 from deeprm.envs.layout import GridMap
 from deeprm.tasks import local_propositions, team_propositions
 

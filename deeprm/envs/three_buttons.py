@@ -25,8 +25,14 @@ from __future__ import annotations
 
 import torch
 
-from deeprm.envs.dynamics import StepOut, label_bits
-from deeprm.envs.grid import DEFAULT_SLIP, GridTensors, apply_doors, slip_actions
+from deeprm.envs.grid import (
+    DEFAULT_SLIP,
+    GridTensors,
+    StepOut,
+    apply_doors,
+    label_bits,
+    slip_actions,
+)
 from deeprm.envs.layout import DOOR_BLOCKS, GridMap
 from deeprm.tasks import THREE_BUTTONS_LOCAL, THREE_BUTTONS_PROPS
 

@@ -14,11 +14,9 @@ from collections.abc import Sequence
 from functools import cache
 from pathlib import Path
 
+from deeprm.jsonl import read_jsonl
 
-def read_jsonl(path: Path) -> list[dict]:
-    if not path.exists():
-        return []
-    return [json.loads(x) for x in path.read_text().splitlines() if x.strip()]
+__all__ = ["read_jsonl", "cumulative_wall", "optimum", "run_stats", "failure", "group_stats"]
 
 
 def cumulative_wall(timing: Sequence[dict]) -> dict[int, float]:

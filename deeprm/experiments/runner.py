@@ -29,6 +29,9 @@ from deeprm.experiments.report import cumulative_wall, read_jsonl
 
 BACKENDS = ("local", "ray")
 RAY_HINT = "the ray backend needs Ray: pip install 'deeprm[ray]'"
+# every finished run_grid call's results, in order (``python -m deeprm.experiments`` exits
+# non-zero when every run of a sweep failed)
+GRIDS: list[list[JobResult]] = []
 
 
 @dataclass(frozen=True)
@@ -104,7 +107,8 @@ def run_job(job: Job, out: str | Path) -> JobResult:
     elif (run_dir / "config.json").exists():
         status, cfg = "restarted", dataclasses.replace(job.config(Path(out)), overwrite=True)
     else:
-        status, cfg = "trained", job.config(Path(out))
+        # the folder holds at most this runner's train.log: --overwrite writes the run beside it
+        status, cfg = "trained", dataclasses.replace(job.config(Path(out)), overwrite=True)
     run_dir.mkdir(parents=True, exist_ok=True)
     from deeprm.training.run import train
 
@@ -226,6 +230,7 @@ def run_grid(jobs: Sequence[Job], out: str | Path, backend: str = "local",
               for s in ("trained", "resumed", "restarted", "skipped", "failed")}
     echo(f"{len(results)} runs in {time.perf_counter() - t0:.1f} s: "
          + ", ".join(f"{n} {s}" for s, n in counts.items() if n))
+    GRIDS.append(results)
     return results
 
 

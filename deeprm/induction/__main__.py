@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import threading
 
@@ -23,6 +24,19 @@ from deeprm.rm import RewardMachine, RMError, to_dot, to_json, to_text
 HEARTBEAT = 10.0  # seconds between progress lines while a state count is at work
 
 
+def _seconds(text: str) -> float:
+    """``--timeout``'s value: a positive, finite number (nan would never time out, and inf
+    is no limit at all, which leaving the option out already says)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(
+            f"must be a positive, finite number of seconds, got {text!r}")
+    return value
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m deeprm.induction",
                                 description=__doc__.split("\n")[0].split(": ", 1)[1])
@@ -30,7 +44,7 @@ def _parser() -> argparse.ArgumentParser:
                                   "\"labels\": [[...], ...]} per line")
     p.add_argument("--max-states", type=int, default=16, metavar="N",
                    help="most states to try before giving up, exit 1 (default: 16)")
-    p.add_argument("--timeout", type=float, default=None, metavar="S",
+    p.add_argument("--timeout", type=_seconds, default=None, metavar="S",
                    help="seconds per state count (default: none)")
     p.add_argument("--noise", type=int, default=0, metavar="K",
                    help="tolerate up to K mislabelled example traces")

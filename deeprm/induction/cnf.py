@@ -99,7 +99,7 @@ def unread_stays(parent: list[int], via: list[int], cls: list[int], k: int, n: i
     refute each. The clauses keep every answer: in any RM that fits the examples, making
     every unread transition a stay changes no node's run, and numbering the states in
     breadth-first order afterwards keeps them stays (unused states stay on every event as
-    it is). Measured: 5-16% fewer conflicts on most refutations (docs/induction-log.md)."""
+    it is). Measured: 5-16% fewer conflicts on most refutations (docs/decisions.md)."""
     readers: dict[int, set[int]] = {}
     for c in range(1, len(parent)):
         readers.setdefault(via[c], set()).add(cls[parent[c]])

@@ -18,8 +18,8 @@ step limit an incomplete trace. Labels keep their empty sets. The same seed give
 traces.
 
 The stepping runs with one torch thread: per-step tensors are small (a few hundred envs),
-so intra-op threads gain nothing and cost a wake-up per operation, which on a loaded 2-core
-machine made collection 14x slower (4.2 s instead of 0.29 s for 3,000 team episodes).
+so intra-op threads gain nothing and cost a wake-up per operation (measured in
+docs/decisions.md).
 """
 
 from __future__ import annotations

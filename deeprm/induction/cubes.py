@@ -25,7 +25,7 @@ subtree is a range of cube numbers.
 
 Whole rows beat short beginnings even on one core: rand-10-s1's 9 states (no RM) took
 289,179 conflicts in rows of its 9 events against 420,789 in one search
-(docs/induction-log.md). Where a second core is free while a count's CaDiCaL works
+(docs/decisions.md). Where a second core is free while a count's CaDiCaL works
 (``handover.settle``: none while the next count's head start runs), the helper runs
 beside it."""
 

@@ -86,7 +86,7 @@ def settle(inducer: Inducer, n: int, maxpos: int, all_marks: list[int],
     CaDiCaL minimises the edges itself (``induction.search.fewest_edges``, within the
     inducer's ``opt_conflicts``): on all examples each bound is a few hundred
     conflicts, where clingo's optimisation on the subset often spent its whole budget
-    without a model that fits every trace (docs/induction-log.md)."""
+    without a model that fits every trace (docs/decisions.md)."""
     inducer._settled_at = n
     if inducer.full_solver == "cadical" and single_events(inducer.tree):
         pending = early if early is not None else start(inducer, n)

@@ -20,7 +20,7 @@ where CaDiCaL found the count's model, CaDiCaL itself minimises the edges, on al
 ``opt_conflicts`` conflicts: a model not proven to have the fewest edges is still returned.
 
 The CNF has its suffix-pair clauses (``induction.sat``; ``suffix_pairs=False``: without
-them, docs/induction-log.md) and one set of variables for the tree nodes with
+them, docs/decisions.md) and one set of variables for the tree nodes with
 equal subtrees (``shared_subtrees``: ``induction.cnf.subtree_classes``), and it makes
 every transition that no example reads a stay (``unread_stay``:
 ``induction.cnf.unread_stays``); CaDiCaL searches
@@ -39,7 +39,7 @@ and where a core is free a second CaDiCaL refutes them from the other end
 the same with or without it. ``learn(budget=...)`` bounds a whole call, all state counts
 together.
 
-With ``prover="trendy"`` (off by default: docs/induction-log.md), when a state
+With ``prover="trendy"`` (off by default: docs/decisions.md), when a state
 count is not settled within the first slice of conflicts, a second solver (another clasp
 configuration on all examples, :class:`~deeprm.induction.solver.Prover`) starts on its own
 thread and may prove the count unsatisfiable first; it never
@@ -51,7 +51,7 @@ dominate them, and learn the same RM (``direct=False`` turns this off).
 
 ``symmetry`` picks the encoding's symmetry breaking (``rm.lp``): ``"bfs"`` (the default)
 numbers the states in breadth-first order of the RM, ``"first-use"`` in the order the tree
-nodes first enter them; measured in docs/induction-log.md, neither wins everywhere.
+nodes first enter them; measured in docs/decisions.md, neither wins everywhere.
 
 Each call has a timeout per state count; on timeout the result says so (``status=
 "timeout"``) and carries no RM, never a wrong one. Solver settings are deterministic: the

@@ -69,6 +69,6 @@ def with_necessary_events(traces: TraceSet, among: Iterable[str] | None = None) 
     necessary = necessary_events(traces.goal)
     if among is not None:
         necessary &= frozenset(among)
-    out = TraceSet(traces.propositions, set(traces.goal), set(traces.incomplete))
+    out = traces.copy()  # the incomplete traces' trie copied as it is: no prefix made whole
     out.incomplete.update(derived_incomplete(traces.goal, necessary))
     return out

@@ -1,12 +1,18 @@
 """A question being answered in a subprocess of this interpreter: LearnRM's handle on
 CaDiCaL (``induction.sat``), which python-sat cannot interrupt, so a deadline kills the
 process instead. The child reads the problem as JSON on stdin and writes its answers,
-and its progress reports (lines that begin ``{"progress"``), one JSON line each."""
+and its progress reports (lines that begin ``{"progress"``), one JSON line each.
+
+The child dies with its parent (:func:`die_with_parent`, called first thing by the child's
+entry point): a parent killed with SIGKILL cannot close it, and a child left behind would
+spin on at full CPU until its next write to the dead parent's pipe."""
 
 from __future__ import annotations
 
+import ctypes
 import json
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -16,6 +22,39 @@ from pathlib import Path
 
 POLL = 0.02  # seconds between checks of the subprocess, the deadline and ``stop``
 PROGRESS = '{"progress"'  # how the child's progress lines begin (json.dumps' spacing)
+PARENT_ENV = "DEEPRM_SOLVER_PARENT"  # the pid of the process a solver child must die with
+WATCH = 0.25  # seconds between the child's checks that its parent still lives
+_PR_SET_PDEATHSIG = 1  # prctl(2)
+
+
+def die_with_parent() -> None:
+    """End this process (a solver child) when its parent ends, however that ends: on Linux
+    the kernel sends it SIGKILL (``prctl(PR_SET_PDEATHSIG)``); a parent that died before
+    that was set is caught at once by its pid (:data:`PARENT_ENV`, else the parent at the
+    call); and a watchdog thread checks ``os.getppid()`` every :data:`WATCH` seconds (the
+    only guard elsewhere; it cannot run while CaDiCaL holds the GIL, the kernel's signal
+    can). The parent-death signal comes when the parent *thread* that started the child
+    ends: a :class:`Pending` must not outlive the thread that made it (LearnRM closes its
+    own before its call returns)."""
+    given = os.environ.get(PARENT_ENV, "")
+    parent = int(given) if given.isdigit() else os.getppid()
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, ctypes.c_ulong(signal.SIGKILL), ctypes.c_ulong(0),
+                       ctypes.c_ulong(0), ctypes.c_ulong(0))
+        except (OSError, AttributeError):  # no libc to call: the watchdog alone
+            pass
+    if os.getppid() != parent:  # orphaned already (reparented to init or a subreaper)
+        os._exit(1)
+    threading.Thread(target=_watch, args=(parent,), daemon=True, name="die-with-parent").start()
+
+
+def _watch(parent: int) -> None:
+    while True:
+        time.sleep(WATCH)
+        if os.getppid() != parent:
+            os._exit(1)
 
 
 class Pending:
@@ -30,7 +69,8 @@ class Pending:
         # the child imports this very package, wherever the parent found it
         root = str(Path(__file__).resolve().parents[2])
         env = {**os.environ, "PYTHONPATH": os.pathsep.join(
-            [root] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])}
+            [root] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]),
+            PARENT_ENV: str(os.getpid())}
         command = command or [sys.executable, "-m", "deeprm.induction.sat"]  # (tests: any)
         self.proc = subprocess.Popen(command,
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE,

@@ -29,7 +29,7 @@ def search(inducer: Inducer, n: int, t0: float, deadline: float | None, sub: Sol
     # (no optimisation), each round within `slice` conflicts. Near the hardness
     # threshold the subset can stay satisfiable for many rounds; once a round uses up
     # its slice, a solver on all examples takes the state count over and settles it
-    # (docs/induction-log.md: that beat alternating the two in doubling slices). A
+    # (docs/decisions.md: that beat alternating the two in doubling slices). A
     # conflict budget (not a time budget) keeps the outcome deterministic. Once a model fits every
     # trace, optimise on the subset and check the optimum again. From the first
     # slice on, the prover (``solver.Prover``) may end the count as UNSAT early.

@@ -7,7 +7,7 @@ label-level walks and random RMs of ``benchmarks/induction.py``), that solver is
 default (``Inducer(full_solver="cadical")``): on the refutations of
 ``benchmarks/refute.py`` CaDiCaL was 2.3-3.9x faster than clasp on ``rm.lp``, with fewer
 conflicts, and clasp on this very CNF needed more conflicts still, so the gain is the
-solver's (docs/induction-log.md). CaDiCaL is deterministic, so the
+solver's (docs/decisions.md). CaDiCaL is deterministic, so the
 same traces still give the same RM. It runs in a subprocess (``python -m
 deeprm.induction.sat``, JSON on stdin and stdout) because python-sat's CaDiCaL cannot be
 interrupted: the deadline kills the process. :func:`start` returns a :class:`Pending`
@@ -37,7 +37,7 @@ make two edges with different events exclusive), so
   transitions between, and the examples tell states apart only through their goal
   traces; with these clauses CaDiCaL alone found a 10-state model (rand-10-s6) it had
   not found in 150 s, and LearnRM learnt one more RM of 12 in each of the 10- and
-  12-state seed tables (docs/induction-log.md);
+  12-state seed tables (docs/decisions.md);
 * unless ``"unread_stay": false``, an event that no tree node in ``u`` reads leaves ``u``
   where it is (``induction.cnf.unread_stays``): the examples never see such a
   transition, and left free it lets one run of the tree be numbered in several ways;
@@ -52,7 +52,7 @@ force every node's true state (the run of the RM that ``d`` defines) from the ro
 a node's other ``x`` can only add constraints, and any model's ``d`` is an RM that fits the
 examples. Without the at-most-one (a sequential counter per node) the CNF has about half
 the variables, and CaDiCaL's two hard refutations measured came 1.8x and 2.3x faster
-(docs/induction-log.md); ``"node_states": "exactly-one"`` in the problem gives
+(docs/decisions.md); ``"node_states": "exactly-one"`` in the problem gives
 the former CNF. With at least one state a node, the tree nodes with equal subtrees (the
 same events to the same kinds all the way down: ``induction.cnf.subtree_classes``) share
 their ``x``, which then says that some node of the class is in ``u`` (``"shared_subtrees":
@@ -62,7 +62,7 @@ The CNF numbers the events by how many tree edges carry them, most first
 (:func:`event_problem`), so the breadth-first order's siblings, and CaDiCaL's variables,
 follow the events' frequency (rm.lp orders siblings by proposition index). Any numbering
 breaks the same symmetry; this one gave CaDiCaL's hard refutations fewer conflicts than
-the propositions' own order, and the reverse of it more (docs/induction-log.md).
+the propositions' own order, and the reverse of it more (docs/decisions.md).
 :func:`decide` answers in the propositions' indices.
 
 The problem (:func:`event_problem`) is ``{"parent": [...], "via": [...], "accept": [...],
@@ -95,7 +95,7 @@ from typing import TYPE_CHECKING
 
 from deeprm.induction.cnf import encode
 from deeprm.induction.cubes import CubeTree, backward
-from deeprm.induction.pending import Pending
+from deeprm.induction.pending import Pending, die_with_parent
 from deeprm.induction.search import fewest_edges, solve_by_degree
 from deeprm.induction.tree import PrefixTree
 
@@ -245,6 +245,7 @@ def _emit(answer: dict) -> None:
 
 
 def main() -> None:
+    die_with_parent()  # a parent killed outright cannot kill its solver: the kernel does
     _emit(decide(json.load(sys.stdin), better=_emit,
                  progress=lambda report: _emit({"progress": report})))
 

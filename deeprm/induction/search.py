@@ -30,9 +30,9 @@ def solve_by_degree(solver: Solver, pool: IDPool, n: int, k: int, rungs: list[tu
     Any model is a model of the CNF (a bound only narrows the search), and
     "unsatisfiable" under a bound counts only when the bound's assumptions are not in its
     core, so the answer is the CNF's own: minimality is untouched. Random RMs move on few
-    of their events in each state (1-3 of 6-10), and CaDiCaL found the 10-state models
-    that it had not found in 150 s within seconds under a bound of 3
-    (docs/induction-log.md). Deterministic: the rungs are conflict budgets.
+    of their events in each state (1-3 of 6-10), so a small bound finds models that the
+    unbounded search does not reach soon (docs/decisions.md). Deterministic: the rungs are
+    conflict budgets.
 
     ``cubes`` (``induction.cubes.CubeTree``): the search without a bound goes through
     them in order (``induction.cubes.forward``, reporting to ``progress``), so that a

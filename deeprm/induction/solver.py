@@ -8,8 +8,8 @@ and the prover, a second solver that runs beside LearnRM's own on another thread
 configuration, on its own thread (clingo releases the GIL while it searches), and can only
 end the state count early by proving it unsatisfiable. Its models are never used, so the
 learnt RM is what LearnRM's own deterministic search gives; only the time to refute a
-state count changes. Measured on this 2-core CPU (docs/induction-log.md): it refutes
-some hard counts sooner, but the two solvers share the cores, so elsewhere it costs; hence
+state count changes. Measured (docs/decisions.md): it refutes some hard counts sooner,
+but the two solvers share the cores, so elsewhere it costs; hence
 ``Inducer(prover=None)`` by default.
 """
 

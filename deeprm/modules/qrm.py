@@ -8,46 +8,44 @@ transition and **every** RM state u (paper, Alg. 1 l.14-17):
     target = r + gamma * (1 - [u' = uA or terminated]) * max_a' Qbar(s', u', a')
 
 ``terminated`` is the env's own "sub-task done" (the episode cannot go on). uA has no
-Q-function (no outgoing edges), so its rows are masked out of the loss. With
-``final_on_done`` (the ``--rm none`` baseline: a 2-state RM that reaches uA exactly when the
-sub-task is done) u' is uA wherever ``terminated``.
+Q-function (no outgoing edges), so its rows are masked out of the loss. The ``--rm none``
+baseline is the ordinary RM ``u0 -done-> uA``: its labels carry the env's ``done`` bit
+(:meth:`~deeprm.envs.rm_transform.RewardMachineTransform.with_done`).
 
-:class:`QRMLoss` is a TorchRL ``LossModule`` with a hard-updated target network; with
-``double=True`` the greedy next action is picked by the online network (Double DQN).
+:class:`QRMLoss` is a TorchRL ``LossModule`` whose target parameters a TorchRL updater
+refreshes (hard copies every ``target_update`` steps, or Polyak averaging with ``--tau``);
+with ``double=True`` the greedy next action is picked by the online network (Double DQN).
 """
 
 from __future__ import annotations
 
-import copy
+from dataclasses import dataclass
 
 import torch
-from tensordict import TensorDict, TensorDictBase
+from tensordict import TensorDict, TensorDictBase, TensorDictParams
+from tensordict.utils import NestedKey
 from torch import nn
 from torchrl.objectives import LossModule
 
 from deeprm.rm.tensor import TensorRM
 
 
-def relabel(rm: TensorRM, label: torch.Tensor, terminated: torch.Tensor,
-            final_on_done: bool = False) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def relabel(rm: TensorRM, label: torch.Tensor, terminated: torch.Tensor
+            ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """``(u_next, reward, stop)``, each ``[B, |U|]``: the RM step from every state u, its
     reward and whether bootstrapping stops (u' = uA or the env terminated)."""
     u_next, reward = rm.step_all(label)
     term = terminated.reshape(-1, 1).bool()
-    if final_on_done:
-        u_next = torch.where(term, torch.full_like(u_next, rm.uA), u_next)
-        u = torch.arange(rm.n_states, device=label.device)
-        reward = ((u_next == rm.uA) & (u != rm.uA)).to(reward.dtype)
     return u_next, reward, (u_next == rm.uA) | term
 
 
 def qrm_targets(rm: TensorRM, q_next: torch.Tensor, label: torch.Tensor,
-                terminated: torch.Tensor, gamma: float, final_on_done: bool = False,
+                terminated: torch.Tensor, gamma: float,
                 q_next_online: torch.Tensor | None = None) -> torch.Tensor:
     """Targets ``[B, |U|]`` from next-state values ``q_next [B, |U|, |A|]`` (target net).
 
     ``q_next_online`` (Double DQN) picks the greedy action that ``q_next`` evaluates."""
-    u_next, reward, stop = relabel(rm, label, terminated, final_on_done)
+    u_next, reward, stop = relabel(rm, label, terminated)
     v = next_values(q_next, u_next, q_next_online)
     return reward + gamma * (~stop).to(v.dtype) * v
 
@@ -65,7 +63,7 @@ def next_values(q_next: torch.Tensor, u_next: torch.Tensor,
 
 
 def nstep_relabel(rm: TensorRM, labels: torch.Tensor, steps: torch.Tensor,
-                  terminated: torch.Tensor, gamma: float, final_on_done: bool = False
+                  terminated: torch.Tensor, gamma: float
                   ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """n-step QRM from every RM state: ``(u_k, ret, bootstrap)``, each ``[B, |U|]``.
 
@@ -85,10 +83,6 @@ def nstep_relabel(rm: TensorRM, labels: torch.Tensor, steps: torch.Tensor,
     for j in range(n):
         active = (j < steps) & ~done
         u_next, reward = rm.step(u, labels[:, j : j + 1].expand(b, n_u))
-        if final_on_done:
-            last_term = term & (steps == j + 1)
-            u_next = torch.where(last_term, torch.full_like(u_next, rm.uA), u_next)
-            reward = ((u_next == rm.uA) & (u != rm.uA)).to(ret.dtype)
         ret = ret + (gamma ** j) * reward * active
         u = torch.where(active, u_next, u)
         done = done | (u == rm.uA)
@@ -98,59 +92,77 @@ def nstep_relabel(rm: TensorRM, labels: torch.Tensor, steps: torch.Tensor,
 
 def qrm_targets_n(rm: TensorRM, q_next: torch.Tensor, labels: torch.Tensor,
                   steps: torch.Tensor, terminated: torch.Tensor, gamma: float,
-                  final_on_done: bool = False, q_next_online: torch.Tensor | None = None
-                  ) -> torch.Tensor:
+                  q_next_online: torch.Tensor | None = None) -> torch.Tensor:
     """n-step targets ``[B, |U|]`` (:func:`nstep_relabel`) from ``q_next``, the target
     net's values at s_{t+k}."""
-    u_k, ret, bootstrap = nstep_relabel(rm, labels, steps, terminated, gamma, final_on_done)
+    u_k, ret, bootstrap = nstep_relabel(rm, labels, steps, terminated, gamma)
     return ret + bootstrap * next_values(q_next, u_k, q_next_online)
 
 
 class QRMLoss(LossModule):
     """DQN loss over every RM state of each replayed transition (see the module docstring).
 
-    Reads ``observation``, ``action``, ``label``, ``terminated`` and
-    ``("next", "observation")`` from the sampled tensordict (n-step transitions: ``label``
-    is ``[B, n]`` and ``steps`` says how many of them count); writes ``loss``.
+    A TorchRL ``LossModule``: the Q-network's parameters are held functionally
+    (``convert_to_functional``) with a target copy, ``target_value_network_params``, which a
+    TorchRL updater (``HardUpdate`` / ``SoftUpdate``) refreshes; the keys it reads are
+    configurable with ``set_keys`` (defaults: ``observation``, ``action``, ``label``,
+    ``terminated``, ``steps``, ``("next", "observation")``). n-step transitions have a
+    ``[B, n]`` label and ``steps`` says how many of the n count. Writes ``loss`` and
+    ``td_error``.
     """
 
+    @dataclass
+    class _AcceptedKeys:
+        observation: NestedKey = "observation"
+        action: NestedKey = "action"
+        label: NestedKey = "label"
+        terminated: NestedKey = "terminated"
+        steps: NestedKey = "steps"
+        next_observation: NestedKey = ("next", "observation")
+
+    default_keys = _AcceptedKeys
+    tensor_keys: _AcceptedKeys
+    value_network: nn.Module
+    value_network_params: TensorDictParams
+    target_value_network_params: TensorDictParams
+
     def __init__(self, value_network: nn.Module, rm: TensorRM, *, gamma: float = 0.9,
-                 double: bool = False, final_on_done: bool = False,
-                 loss: str = "smooth_l1", advantage: float = 0.0) -> None:
+                 double: bool = False, loss: str = "smooth_l1", advantage: float = 0.0) -> None:
         super().__init__()
         if loss not in ("smooth_l1", "l2"):
             raise ValueError(f"loss must be smooth_l1 or l2, got {loss!r}")
-        self.value_network = value_network
-        self.target_network = copy.deepcopy(value_network).requires_grad_(False)
+        self.convert_to_functional(value_network, "value_network", create_target_params=True)
         self.rm, self.gamma, self.double = rm, float(gamma), bool(double)
-        self.final_on_done, self.loss_kind = bool(final_on_done), loss
+        self.loss_kind = loss
         self.advantage = float(advantage)
         self._valid = torch.arange(rm.n_states) != rm.uA
 
-    @torch.no_grad()
-    def update_target(self) -> None:
-        """Hard update: the target network becomes a copy of the online one."""
-        self.target_network.load_state_dict(self.value_network.state_dict())
+    def _forward_value_estimator_keys(self, **kwargs) -> None:
+        pass  # no value estimator: the targets are QRM's own (qrm_targets, qrm_targets_n)
+
+    def target_values(self, obs: torch.Tensor) -> torch.Tensor:
+        """Qbar(obs, u, .) ``[B, |U|, |A|]`` from the target parameters."""
+        with torch.no_grad(), self.target_value_network_params.to_module(self.value_network):
+            return self.value_network(obs)
 
     def forward(self, td: TensorDictBase) -> TensorDict:
-        obs, nxt = td["observation"], td["next", "observation"]
+        keys = self.tensor_keys
+        obs, nxt, label = td[keys.observation], td[keys.next_observation], td[keys.label]
         with torch.no_grad():
-            q_next = self.target_network(nxt)
+            q_next = self.target_values(nxt)
             online = self.value_network(nxt) if self.double else None
-            if td["label"].ndim == 2:  # n-step transitions (DeepQ with n_step > 1)
-                target = qrm_targets_n(self.rm, q_next, td["label"], td["steps"],
-                                       td["terminated"], self.gamma, self.final_on_done,
-                                       online)
+            if label.ndim == 2:  # n-step transitions (DeepQ with n_step > 1)
+                target = qrm_targets_n(self.rm, q_next, label, td[keys.steps],
+                                       td[keys.terminated], self.gamma, online)
             else:
-                target = qrm_targets(self.rm, q_next, td["label"], td["terminated"],
-                                     self.gamma, self.final_on_done, online)
+                target = qrm_targets(self.rm, q_next, label, td[keys.terminated],
+                                     self.gamma, online)
         q = self.value_network(obs)  # [B, |U|, |A|]
-        a = td["action"].reshape(-1, 1, 1).expand(-1, q.shape[1], 1)
+        a = td[keys.action].reshape(-1, 1, 1).expand(-1, q.shape[1], 1)
         if self.advantage:  # advantage learning: widen the action gap at s, for every u
-            with torch.no_grad():
-                q_bar = self.target_network(obs)
-                gap = q_bar.max(-1).values - torch.gather(q_bar, -1, a).squeeze(-1)
-                target = target - self.advantage * gap
+            q_bar = self.target_values(obs)
+            gap = q_bar.max(-1).values - torch.gather(q_bar, -1, a).squeeze(-1)
+            target = target - self.advantage * gap
         q_sa = torch.gather(q, -1, a).squeeze(-1)[:, self._valid]
         target = target[:, self._valid]
         if self.loss_kind == "l2":

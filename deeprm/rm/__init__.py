@@ -18,7 +18,7 @@ import importlib
 from deeprm.rm.composition import compose
 from deeprm.rm.dot import to_dot
 from deeprm.rm.equivalence import equivalent
-from deeprm.rm.errors import RMError
+from deeprm.rm.errors import RMError, RMWarning
 from deeprm.rm.events import event_edges, from_event_transitions, is_event_rm
 from deeprm.rm.io import detect_format, dumps, load, loads, save
 from deeprm.rm.io_json import from_json, to_json
@@ -54,6 +54,7 @@ __all__ = [
     "Edge",
     "Label",
     "RMError",
+    "RMWarning",
     "RewardMachine",
     "TensorRM",
     "bits_to_label",

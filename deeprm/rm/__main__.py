@@ -1,18 +1,20 @@
 """Command line for RM files: ``python -m deeprm.rm {show,project,equiv} ...``.
 
 Exit status: 0 on success (``equiv``: equivalent), 1 when ``equiv`` finds the RMs differ,
-2 on bad input (one ``error:`` line on stderr, no traceback).
+2 on bad input (one ``error:`` line on stderr, no traceback). An RM that loads but is most
+likely not what was meant (its final state unreachable) gets a ``warning:`` line on stderr.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from collections.abc import Sequence
 
 from deeprm.rm.dot import to_dot
 from deeprm.rm.equivalence import equivalent
-from deeprm.rm.errors import RMError
+from deeprm.rm.errors import RMError, RMWarning
 from deeprm.rm.io import load
 from deeprm.rm.io_json import to_json
 from deeprm.rm.io_text import to_text
@@ -70,6 +72,19 @@ def _format_trace(trace: list[Label]) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", RMWarning)
+        code = _run(args)
+    for warning in caught:
+        if issubclass(warning.category, RMWarning):
+            print(f"warning: {warning.message}", file=sys.stderr)
+        else:  # not ours: as Python would have shown it
+            warnings.showwarning(warning.message, warning.category, warning.filename,
+                                 warning.lineno)
+    return code
+
+
+def _run(args: argparse.Namespace) -> int:
     try:
         if args.command == "show":
             rm = load(args.file)

@@ -11,6 +11,7 @@ argument to an RM operation) is raised as :class:`RMError`. Parsers attach where
 from __future__ import annotations
 
 import difflib
+import reprlib
 from collections.abc import Iterable, Sequence
 from typing import TYPE_CHECKING
 
@@ -62,6 +63,42 @@ class RMError(ValueError):
             edges=self.edges,
             field=self.field,
         )
+
+
+class RMWarning(UserWarning):
+    """A valid RM that is most likely not what was meant, e.g. one whose final state cannot
+    be reached (:func:`deeprm.rm.io.loads` warns of it)."""
+
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxstring, _REPR.maxother = 3, 60, 60
+
+
+def shown(value: object) -> str:
+    """A short ``repr`` of a value read from a file, for a message: nested and long values
+    are cut (``[[[...]]]``), never a RecursionError or a message of megabytes."""
+    return _REPR.repr(value)
+
+
+def text_lines(text: str) -> list[str]:
+    r"""The lines of a file's text as editors number them: split at ``\n``, ``\r\n`` and
+    ``\r`` only (``str.splitlines`` also splits at form feeds, U+2028 and more)."""
+    return text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+
+
+def read_text(data: bytes) -> str:
+    """A file's bytes as text, as ``open(path)`` with UTF-8 reads it (universal newlines);
+    a :class:`UnicodeDecodeError` if they are not UTF-8 (:func:`undecodable` says where)."""
+    return data.decode("utf-8").replace("\r\n", "\n").replace("\r", "\n")
+
+
+def undecodable(data: bytes, err: UnicodeDecodeError) -> tuple[int, int, str]:
+    """``(line, column, "byte 0xe9")``: where ``data`` stops being UTF-8 (1-based, lines as
+    :func:`text_lines` numbers them, the column in bytes)."""
+    head = data[: err.start]
+    line = head.replace(b"\r\n", b"\n").replace(b"\r", b"\n").count(b"\n") + 1
+    column = len(head) - max(head.rfind(b"\n"), head.rfind(b"\r"))
+    return line, column, f"byte {data[err.start]:#04x}"
 
 
 def name_list(names: Iterable[str], limit: int = 12) -> str:

@@ -16,7 +16,7 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from deeprm.rm.errors import RMError
+from deeprm.rm.errors import RMError, shown
 from deeprm.rm.machine import Edge, RewardMachine
 
 KEYS = ("propositions", "states", "initial", "final", "edges")
@@ -51,6 +51,13 @@ def from_json(text: str, source: str | None = None) -> RewardMachine:
         raise RMError(
             f"invalid JSON: {err.msg} (column {err.colno})", source=source, line=err.lineno
         ) from None
+    except RecursionError:
+        raise RMError("invalid JSON: nested too deeply", source=source) from None
+    except ValueError as err:  # an integer past int()'s digit limit
+        raise RMError(f"invalid JSON: a number too large ({err})", source=source) from None
+    if not isinstance(data, dict):
+        raise RMError(f"JSON of the wrong shape: expected an object with keys {', '.join(KEYS)}, "
+                      f"got {_kind(data)}", source=source)
     try:
         return from_dict(data)
     except RMError as err:
@@ -65,7 +72,7 @@ def from_dict(data: Any) -> RewardMachine:
     initial, final = data["initial"], data["final"]
     for key, value in (("initial", initial), ("final", final)):
         if not isinstance(value, str):
-            raise RMError(f"expected a state name, got {value!r}", where=key)
+            raise RMError(f"expected a state name, got {shown(value)}", where=key)
     if not isinstance(data["edges"], list):
         raise RMError("expected a list of edges", where="edges")
     edges = []
@@ -74,7 +81,8 @@ def from_dict(data: Any) -> RewardMachine:
         _expect_keys(item, EDGE_KEYS, where)
         for key in ("src", "dst"):
             if not isinstance(item[key], str):
-                raise RMError(f"expected a state name, got {item[key]!r}", where=f"{where}.{key}")
+                raise RMError(f"expected a state name, got {shown(item[key])}",
+                              where=f"{where}.{key}")
         formula = _strings(item["formula"], f"{where}.formula")
         try:
             edges.append(Edge(item["src"], item["dst"], tuple(formula)))
@@ -88,9 +96,21 @@ def from_dict(data: Any) -> RewardMachine:
         raise err.located(where=where) from None
 
 
+def _kind(value: Any) -> str:
+    """What a JSON value is, for a message: ``a list``, ``null``, ``the number 3``..."""
+    if value is None or isinstance(value, bool):
+        return json.dumps(value)
+    if isinstance(value, (int, float)):
+        return f"the number {shown(value)}"
+    if isinstance(value, str):
+        return f"the string {shown(value)}"
+    return "a list" if isinstance(value, list) else "an object"
+
+
 def _expect_keys(obj: Any, keys: tuple[str, ...], where: str) -> None:
     if not isinstance(obj, dict):
-        raise RMError(f"expected an object with keys {', '.join(keys)}", where=where or None)
+        raise RMError(f"expected an object with keys {', '.join(keys)}, got {_kind(obj)}",
+                      where=where or None)
     prefix = f"{where}." if where else ""
     for key in keys:
         if key not in obj:

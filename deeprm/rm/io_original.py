@@ -30,22 +30,25 @@ import re
 from collections.abc import Sequence
 from typing import NoReturn
 
-from deeprm.rm.errors import RMError, unknown
+from deeprm.rm.errors import RMError, shown, text_lines, unknown
 from deeprm.rm.events import from_event_transitions, require_event_rm
 from deeprm.rm.machine import RewardMachine
 from deeprm.rm.names import NAME_RE
 
-_TUPLE_RE = re.compile(
-    r"\(\s*(\d+)\s*,\s*(\d+)\s*,\s*(['\"])(?P<event>[^'\"]*)\3\s*,\s*(?P<reward>[^)\s]+)\s*\)\Z"
+_TUPLE_RE = re.compile(  # ASCII digits: \d also takes other scripts' (int() reads those)
+    r"\(\s*([0-9]+)\s*,\s*([0-9]+)\s*,\s*(['\"])(?P<event>[^'\"]*)\3\s*,\s*(?P<reward>[^)\s]+)"
+    r"\s*\)\Z"
 )
+_NUMBER_RE = re.compile(r"[0-9]+\Z")  # a state number: ASCII digits (str.isdigit takes '²')
+MAX_DIGITS = 9  # digits of a state number (int() refuses past 4300; no RM has 10**9 states)
 
 
 def is_original(text: str) -> bool:
     """Whether the first non-blank, non-comment line is a bare integer (the initial state)."""
-    for raw in text.splitlines():
+    for raw in text_lines(text):
         line = raw.split("#", 1)[0].strip()
         if line:
-            return line.isdigit()
+            return _NUMBER_RE.match(line) is not None
     return False
 
 
@@ -58,31 +61,34 @@ def from_original(
     seen: dict[tuple[int, str], tuple[int, int]] = {}  # (src, event) -> (dst, line)
     terminal: tuple[int, int] | None = None  # (state, line)
     numbers: set[int] = set()
-    for lineno, raw in enumerate(text.splitlines(), 1):
+    for lineno, raw in enumerate(text_lines(text), 1):
         line = raw.split("#", 1)[0].strip()
         if not line:
             continue
         if initial is None:
-            if not line.isdigit():
+            if not _NUMBER_RE.match(line):
                 _fail(
-                    f"expected the initial state (an integer) first, got {line!r}", source, lineno
+                    f"expected the initial state (an integer) first, got {shown(line)}", source,
+                    lineno
                 )
-            initial = int(line)
+            initial = _number(line, source, lineno)
             numbers.add(initial)
             continue
         match = _TUPLE_RE.match(line)
         if not match:
-            _fail(f"expected (u_from, u_to, 'event', reward), got {line!r}", source, lineno)
-        src, dst, event, reward = int(match[1]), int(match[2]), match["event"], match["reward"]
+            _fail(f"expected (u_from, u_to, 'event', reward), got {shown(line)}", source,
+                  lineno)
+        src, dst = _number(match[1], source, lineno), _number(match[2], source, lineno)
+        event, reward = match["event"], match["reward"]
         numbers.update((src, dst))
         if reward not in ("0", "1"):
-            _fail(f"reward must be 0 or 1, got {reward}", source, lineno)
+            _fail(f"reward must be 0 or 1, got {reward[:40]}", source, lineno)
         if event == "True":
             if src != dst or reward != "0":
                 _fail("'True' may only mark an absorbing state: (u, u, 'True', 0)", source, lineno)
             continue
         if not NAME_RE.match(event):
-            _fail(f"invalid event name {event!r}", source, lineno)
+            _fail(f"invalid event name {shown(event)}", source, lineno)
         if propositions is not None and event not in propositions:
             _fail(unknown("proposition", event, tuple(propositions)), source, lineno)
         if (src, event) in seen and seen[src, event][0] != dst:
@@ -138,6 +144,13 @@ def _state_names(numbers: set[int], initial: int, final: int) -> dict[int, str]:
         names[0] = f"u{initial}"
     names[initial], names[final] = "u0", "uA"
     return names
+
+
+def _number(digits: str, source: str | None, line: int) -> int:
+    if len(digits) > MAX_DIGITS:
+        _fail(f"state number {digits[:12]}... is too large (at most {MAX_DIGITS} digits)",
+              source, line)
+    return int(digits)
 
 
 def _fail(message: str, source: str | None, line: int | None) -> NoReturn:

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import re
 
-from deeprm.rm.errors import RMError
+from deeprm.rm.errors import RMError, text_lines
 from deeprm.rm.machine import Edge, RewardMachine
 
 HEADERS = ("propositions", "states", "initial", "final")
@@ -43,7 +43,7 @@ def from_text(text: str, source: str | None = None) -> RewardMachine:
     """Parse the text format; every problem is one RMError naming ``source`` and the line."""
     headers: dict[str, tuple[int, list[str]]] = {}
     edges: list[tuple[int, Edge]] = []
-    for lineno, raw in enumerate(text.splitlines(), 1):
+    for lineno, raw in enumerate(text_lines(text), 1):
         line = raw.split("#", 1)[0].strip()
         if not line:
             continue

@@ -38,7 +38,16 @@ def _cached(check: Callable[..., T]) -> Callable[..., T]:
 @cache
 def natural_key(name: str) -> tuple[str | int, ...]:
     """Sort key that orders ``r2`` before ``r10``."""
-    return tuple(int(c) if i % 2 else c for i, c in enumerate(re.split(r"(\d+)", name)))
+    return tuple(_number(c) if i % 2 else c for i, c in enumerate(re.split(r"(\d+)", name)))
+
+
+def _number(digits: str) -> int:
+    """``int(digits)``, also past int()'s limit on the digits of one conversion (4300)."""
+    out = 0
+    for i in range(0, len(digits), 4000):
+        chunk = digits[i : i + 4000]
+        out = out * 10 ** len(chunk) + int(chunk)
+    return out
 
 
 def check_name(kind: str, name: object, field_name: str | None = None) -> str:

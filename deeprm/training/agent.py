@@ -1,8 +1,10 @@
 """One agent's part of Algorithm 1 (paper, Sec. 3.2), batched over ``n_envs`` isolated envs.
 
-Per step: act on Q(s, u_t, .), step the envs, extend each env's trace with its label, move
-the RM state u_{t+1} = delta_u(u_t, L), and hand the transitions to the Q-learner (which
-relabels them for every RM state). Then, with RM learning on (``learn=True``):
+Per step: act on Q(s, u_t, .), step the envs (wrapped in a
+:class:`~deeprm.envs.rm_transform.RewardMachineTransform`, which extends each env's trace
+with its label and moves the RM state u_{t+1} = delta_u(u_t, L)), and hand the transitions
+to the Q-learner (which relabels them for every RM state). Then, with RM learning on
+(``learn=True``):
 
 * goal trace (the env says the sub-task is done): add it and its strict prefixes;
 * counterexample (u_{t+1} = uA but the sub-task is not done): add it as incomplete;
@@ -12,7 +14,7 @@ Each case ends the episode. If the current RM misclassifies a new example (a goa
 does not accept, any counterexample), the RM is relearnt, once per step for all of the
 step's new examples (``LearnRM`` grows the state count from the current one until an RM
 fits). On a change the Q-functions are reset (``InitializeQ``) and every running env's RM
-state is recomputed by traversing its trace under the new RM.
+state is recomputed by traversing its trace under the new RM (``set_rm`` of the transform).
 
 Traces are kept without their empty labels: every RM edge needs a positive literal, so empty
 labels never move an RM (:func:`deeprm.induction.traces.strip_empty`).
@@ -25,10 +27,12 @@ from dataclasses import dataclass, field
 
 import torch
 from tensordict import TensorDict
+from torchrl.envs import TransformedEnv
 
 from deeprm.config import Config
 from deeprm.envs.isolated_env import IsolatedGridEnv
 from deeprm.envs.layout import GridMap
+from deeprm.envs.rm_transform import RewardMachineTransform
 from deeprm.induction.inducer import learn_rm
 from deeprm.induction.necessary import (
     derived_incomplete,
@@ -38,8 +42,8 @@ from deeprm.induction.necessary import (
 )
 from deeprm.induction.traces import TraceSet
 from deeprm.rm import RewardMachine
-from deeprm.rm.tensor import TensorRM, bits_to_label
 from deeprm.tasks import local_propositions, shared_propositions
+from deeprm.training import faults
 from deeprm.training.qlearners import epsilon, make_qlearner
 
 
@@ -76,29 +80,27 @@ class AgentRun:
     """Agent ``index`` (0-indexed): its isolated envs, traces, examples, RM and Q-learner."""
 
     def __init__(self, cfg: Config, gridmap: GridMap, index: int, rm: RewardMachine, *,
-                 learn: bool, final_on_done: bool, device: torch.device, seed: int) -> None:
+                 learn: bool, device: torch.device, seed: int) -> None:
         self.cfg, self.index, self.learn, self.device = cfg, index, learn, device
-        self.env = IsolatedGridEnv(gridmap, index, batch_size=cfg.n_envs, device=device,
-                                   max_steps=cfg.max_steps, slip=cfg.slip,
-                                   sync_prob=cfg.sync_prob, labelling=cfg.labelling,
-                                   seed=seed)
-        self.props = self.env.propositions
+        self.base = IsolatedGridEnv(gridmap, index, batch_size=cfg.n_envs, device=device,
+                                    max_steps=cfg.max_steps, slip=cfg.slip,
+                                    sync_prob=cfg.sync_prob, labelling=cfg.labelling,
+                                    seed=seed)
+        self.tracker = RewardMachineTransform(rm)
+        self.env = TransformedEnv(self.base, self.tracker)
+        self.props = self.base.propositions
         self.examples = TraceSet(self.props)
         self.gen = torch.Generator(device=device).manual_seed(seed + 7919)
-        self.rm, self.trm = rm, TensorRM(rm, self.props, device=device)
-        g = self.env.grid
-        self.q = make_qlearner(cfg, g.height, g.width, self.trm, final_on_done, device)
-        self.final_on_done = final_on_done
+        self.rm, self.trm = rm, self.tracker.tensor_rm
+        g = self.base.grid
+        self.q = make_qlearner(cfg, g.height, g.width, self.trm, device)
         self.stats = AgentStats(history=[RMEvent(0, rm)])
         self.steps = 0
         # exploration clock: a learning agent explores fully until its first RM change
         # (its first goal trace: before it, no reward exists to exploit)
         self.explore_from: int | None = None if learn else 0
         self.td = self.env.reset()
-        b = cfg.n_envs
-        self.u = torch.full((b,), self.trm.u0, dtype=torch.long, device=device)
-        self.traces: list[list[int]] = [[] for _ in range(b)]  # non-empty label bitmasks
-        self._labels: dict[int, frozenset[str]] = {}
+        self.u = self.tracker.rm_state  # [n_envs] index of each env's RM state
         self._pending = False  # a running trace became a counterexample after a relearn
         self._necessary: frozenset[str] | None = None  # events in every goal trace so far
         self._candidates = necessary_candidates(cfg.necessary_events, gridmap, index)
@@ -115,29 +117,24 @@ class AgentRun:
         obs = td["observation"]
         td["action"] = self.q.act(obs, self.u, self.epsilon, self.gen)
         nxt = self.env.step(td)["next"]
-        label = nxt["label"]
-        term, trunc = nxt["terminated"].reshape(b), nxt["truncated"].reshape(b)
-        u_next, _ = self.trm.step(self.u, label)
-        if self.final_on_done:
-            u_next = torch.where(term, torch.full_like(u_next, self.trm.uA), u_next)
-        at_final = u_next == self.trm.uA
-        counter = at_final & ~term
+        # the env's own end of the sub-task (``terminated`` also holds the RM's uA)
+        term, trunc = nxt["subtask_done"].reshape(b), nxt["truncated"].reshape(b)
+        at_final = nxt["rm_state"] == self.trm.uA
+        counter = nxt["rm_counterexample"].reshape(b)
         ended = term | trunc | counter
-        relabel = nxt["cf_label"] if self.cfg.teammate_coins else label
+        relabel = self.tracker.with_done(
+            nxt["cf_label"] if self.cfg.teammate_coins else nxt["label"], term)
         batch = TensorDict({"observation": obs, "action": td["action"], "label": relabel,
                             "terminated": term, "done": ended,
                             "next": {"observation": nxt["observation"]}}, batch_size=[b])
         self.steps += b
         loss = self.q.observe(batch, self.steps)
         relearn = self._pending
-        for env, bits in enumerate(label.tolist()):
-            if bits:
-                self.traces[env].append(bits)
         if ended.any():
             goal_l, counter_l = term.tolist(), counter.tolist()
             final_l = at_final.tolist()
             for env in ended.nonzero()[:, 0].tolist():
-                trace = self._trace(env)
+                trace = self.tracker.trace(env)
                 if self.learn:
                     if goal_l[env]:
                         if self.examples.add_goal(trace):
@@ -148,22 +145,11 @@ class AgentRun:
                         relearn |= counter_l[env]
                 self.stats.episodes += 1
                 self.stats.goal_episodes += int(goal_l[env])
-                self.traces[env] = []
-            u_next = torch.where(ended, torch.full_like(u_next, self.trm.u0), u_next)
-            nxt = self.env.reset(nxt.set("_reset", ended[:, None]))
-        self.td, self.u = nxt, u_next
+            nxt = self.env.reset(nxt.set("_reset", ended[:, None]))  # u0, empty traces
+        self.td, self.u = nxt, self.tracker.rm_state
         if relearn and self.learn:
             self.relearn()
         return loss
-
-    def _trace(self, env: int) -> list[frozenset[str]]:
-        out = []
-        for bits in self.traces[env]:
-            lab = self._labels.get(bits)
-            if lab is None:
-                lab = self._labels[bits] = bits_to_label(bits, self.props)
-            out.append(lab)
-        return out
 
     # -- relearning ------------------------------------------------------------------------
     def _necessary_stale(self, trace: tuple) -> bool:
@@ -191,6 +177,7 @@ class AgentRun:
                           start_states=self.rm.n_states, max_states=self.cfg.max_rm_states,
                           timeout=self.cfg.induction_timeout)
         seconds = time.perf_counter() - t0
+        faults.point("relearn")  # tests: killed between the inducer's answer and its use
         self.stats.inducer_calls += 1
         self.stats.inducer_seconds += seconds
         if result.rm is None:
@@ -207,41 +194,41 @@ class AgentRun:
         old = self.rm
         if self.explore_from is None or self.cfg.eps_restart:
             self.explore_from = self.steps  # Q starts afresh: so does exploration
-        self.rm, self.trm = rm, TensorRM(rm, self.props, device=self.device)
+        self.tracker.set_rm(rm)  # every running env's state, from its trace
+        self.rm, self.trm = rm, self.tracker.tensor_rm
         survivors = None
         if self.cfg.warm_start:
             survivors = {rm.index(s): old.index(s) for s in rm.states if s in old.states}
         self.q.reset(self.trm, survivors)
         self.stats.history.append(RMEvent(self.steps, rm, seconds, len(self.examples)))
-        states = [rm.index(rm.traverse(self._trace(env))[-1]) for env in range(self.cfg.n_envs)]
-        u = torch.tensor(states, dtype=torch.long, device=self.device)
-        stale = u == self.trm.uA  # its trace is now accepted although the task is not done
+        stale = self.tracker.rm_state == self.trm.uA  # accepted, the task not done
         if stale.any():
             for env in stale.nonzero()[:, 0].tolist():
-                self.examples.add_incomplete(self._trace(env))
-                self.traces[env] = []
-            u = torch.where(stale, torch.full_like(u, self.trm.u0), u)
+                self.examples.add_incomplete(self.tracker.trace(env))
             self.td = self.env.reset(self.td.set("_reset", stale[:, None]))
             self._pending = True
-        self.u = u
+        self.u = self.tracker.rm_state
 
     # -- checkpoints -----------------------------------------------------------------------
     def state_dict(self) -> dict:
+        tracked = {k: v.clone() for k, v in self.tracker.state().items()}
         return {"q": self.q.state_dict(), "rm": self.rm, "trm_n": self.trm.n_states,
                 "examples": self.examples, "stats": self.stats, "steps": self.steps,
-                "td": self.td.clone(), "u": self.u.clone(), "traces": self.traces,
-                "env_rng": self.env.rng.get_state(), "gen": self.gen.get_state(),
+                "td": self.td.clone(), "tracker": tracked,
+                "env_rng": self.base.rng.get_state(), "gen": self.gen.get_state(),
                 "pending": self._pending,
                 "explore_from": self.explore_from}
 
     def load_state_dict(self, state: dict) -> None:
         self.rm = state["rm"]
-        self.trm = TensorRM(self.rm, self.props, device=self.device)
+        self.tracker.set_rm(self.rm)
+        self.tracker.load_state(state["tracker"])
+        self.trm, self.u = self.tracker.tensor_rm, self.tracker.rm_state
         self.q.reset(self.trm)
         self.q.load_state_dict(state["q"])
         self.examples, self.stats, self.steps = state["examples"], state["stats"], state["steps"]
-        self.td, self.u, self.traces = state["td"], state["u"], state["traces"]
-        self.env.rng.set_state(state["env_rng"])
+        self.td = state["td"]
+        self.base.rng.set_state(state["env_rng"])
         self.gen.set_state(state["gen"])
         self._pending = state["pending"]
         self.explore_from = state["explore_from"]

@@ -2,8 +2,9 @@
 
 * learnt: the paper's InitializeRM, {u0, uA} without edges; Algorithm 1 learns from there.
 * provided: the paper's hand-made local RMs (:func:`deeprm.rm.library.task_rms`).
-* none: a 2-state RM whose uA is reached exactly when the env says the sub-task is done
-  (``final_on_done``): plain decentralised Q-learning without RM structure.
+* none: the ordinary RM ``u0 -done-> uA`` over the agent's propositions and ``done``, the
+  env's own sub-task flag (:mod:`deeprm.envs.rm_transform`): plain decentralised
+  Q-learning without RM structure.
 * global: random team episodes in the team env -> one global RM over the team propositions
   (same inducer) -> projected onto each agent, then trained as provided. If no team goal
   trace is seen, the RMs stay trivial (no reward ever), and the run says so.
@@ -19,12 +20,14 @@ from tensordict import TensorDictBase
 from deeprm.config import Config
 from deeprm.envs.grid import N_ACTIONS
 from deeprm.envs.layout import GridMap
+from deeprm.envs.rm_transform import DONE
 from deeprm.envs.team_env import TeamGridEnv
 from deeprm.induction.collect import run_episodes
 from deeprm.induction.inducer import Inducer
 from deeprm.induction.result import CallStats, count_line
 from deeprm.rm import RewardMachine, RMError, project
 from deeprm.rm.library import task_rms
+from deeprm.rm.machine import Edge
 from deeprm.tasks import local_propositions
 
 SHOW_COUNT_S = 1.0  # --rm global prints each state count that took this long, as settled
@@ -34,7 +37,6 @@ SHOW_COUNT_S = 1.0  # --rm global prints each state count that took this long, a
 class InitialRMs:
     rms: list[RewardMachine]
     learn: bool = False
-    final_on_done: bool = False
     global_rm: RewardMachine | None = None
     notes: list[str] = field(default_factory=list)
     info: dict = field(default_factory=dict)
@@ -47,10 +49,15 @@ def initial_rms(cfg: Config, gridmap: GridMap) -> InitialRMs:
     if cfg.rm == "learnt":
         return InitialRMs(trivial, learn=True)
     if cfg.rm == "none":
-        return InitialRMs(trivial, final_on_done=True)
+        return InitialRMs([no_rm(p) for p in props])
     if cfg.rm == "provided":
         return InitialRMs(list(task_rms(gridmap.task, n)[1]))
     return _global(cfg, gridmap, props, trivial)
+
+
+def no_rm(propositions: tuple[str, ...]) -> RewardMachine:
+    """The no-RM baseline's RM: ``u0 -done-> uA``, uA exactly when the sub-task is done."""
+    return RewardMachine.single_edge((*propositions, DONE), Edge("u0", "uA", (DONE,)))
 
 
 def _global(cfg: Config, gridmap: GridMap, props: list[tuple[str, ...]],

@@ -16,18 +16,41 @@ survives in the deep learner).
 from __future__ import annotations
 
 import logging
+from typing import Protocol
 
 import torch
 from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.objectives import HardUpdate, SoftUpdate
 
 from deeprm.config import Config
+from deeprm.envs.grid import N_ACTIONS
 from deeprm.modules.qnet import make_qnet, transfer
 from deeprm.modules.qrm import QRMLoss, qrm_targets
 from deeprm.rm.tensor import TensorRM
 
 logging.getLogger("torchrl").setLevel(logging.WARNING)
-N_ACTIONS = 5
+
+
+class QLearner(Protocol):
+    """What Algorithm 1 needs of a Q-learner over (s, u, a), deep or tabular."""
+
+    def greedy(self, obs: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        """argmax_a Q(obs, u, a) for a batch: ``[B]`` actions."""
+
+    def act(self, obs: torch.Tensor, u: torch.Tensor, eps: float,
+            gen: torch.Generator) -> torch.Tensor:
+        """Exploring actions ``[B]``."""
+
+    def observe(self, batch: TensorDict, step: int) -> float | None:
+        """Learn from a batch of labelled transitions (QRM: for every u); the loss."""
+
+    def reset(self, rm: TensorRM, survivors: dict[int, int] | None = None) -> None:
+        """InitializeQ for the RM ``rm`` (after a relearn)."""
+
+    def state_dict(self) -> dict: ...
+
+    def load_state_dict(self, state: dict) -> None: ...
 
 
 def epsilon(cfg: Config, step: int | None) -> float:
@@ -43,9 +66,8 @@ class DeepQ:
     """DQN with one head per RM state; ``observe`` = store + one gradient step."""
 
     def __init__(self, cfg: Config, height: int, width: int, rm: TensorRM,
-                 final_on_done: bool, device: torch.device) -> None:
+                 device: torch.device) -> None:
         self.cfg, self.hw, self.device = cfg, (height, width), device
-        self.final_on_done = final_on_done
         self.replay = TensorDictReplayBuffer(
             storage=LazyTensorStorage(cfg.buffer_size, device=device),
             batch_size=cfg.batch_size)
@@ -63,8 +85,19 @@ class DeepQ:
             transfer(self.loss.value_network, net, survivors)
         self.rm = rm
         self.loss = QRMLoss(net, rm, gamma=cfg.gamma, double=cfg.double,
-                            final_on_done=self.final_on_done, advantage=cfg.advantage)
+                            advantage=cfg.advantage)
         self.optim = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+        self.updater = self._updater()
+
+    def _updater(self) -> HardUpdate | SoftUpdate:
+        """The target parameters' updater: Polyak averaging with ``tau`` > 0, else a hard
+        copy every ``target_update`` gradient steps (counted over the whole run, relearns
+        included, so a checkpoint's gradient step count restores the clock)."""
+        if self.cfg.tau > 0:
+            return SoftUpdate(self.loss, tau=self.cfg.tau)
+        hard = HardUpdate(self.loss, value_network_update_interval=self.cfg.target_update)
+        hard.counter = self.gradient_steps % self.cfg.target_update
+        return hard
 
     @property
     def net(self) -> torch.nn.Module:
@@ -105,8 +138,7 @@ class DeepQ:
         torch.nn.utils.clip_grad_norm_(self.net.parameters(), 10.0)
         self.optim.step()
         self.gradient_steps += 1
-        if self.gradient_steps % self.cfg.target_update == 0:
-            self.loss.update_target()
+        self.updater.step()
         return float(loss.detach())
 
     def _nstep(self) -> TensorDict:
@@ -136,10 +168,11 @@ class DeepQ:
                 "window": [td.clone() for td in self.window]}
 
     def load_state_dict(self, state: dict) -> None:
+        self.gradient_steps = state["gradient_steps"]
+        self.updater = self._updater()  # (its init copies online into target: load after)
         self.loss.load_state_dict(state["net"])
         self.optim.load_state_dict(state["optim"])
         self.replay.load_state_dict(state["replay"])
-        self.gradient_steps = state["gradient_steps"]
         self.window = list(state.get("window", []))
 
 
@@ -147,9 +180,8 @@ class TabularQ:
     """Exact Q-table over (cell, u, a): the original's tabular decentralised QRM."""
 
     def __init__(self, cfg: Config, height: int, width: int, rm: TensorRM,
-                 final_on_done: bool, device: torch.device) -> None:
+                 device: torch.device) -> None:
         self.cfg, self.hw, self.device = cfg, (height, width), device
-        self.final_on_done = final_on_done
         self.reset(rm)
 
     def reset(self, rm: TensorRM, survivors: dict[int, int] | None = None) -> None:
@@ -177,7 +209,7 @@ class TabularQ:
         del step
         s, s2 = self._cell(batch["observation"]), self._cell(batch["next", "observation"])
         target = qrm_targets(self.rm, self.q[s2], batch["label"], batch["terminated"],
-                             self.cfg.gamma, self.final_on_done)  # [B, |U|]
+                             self.cfg.gamma)  # [B, |U|]
         u = torch.arange(self.rm.n_states, device=self.device).expand_as(target)
         a = batch["action"][:, None].expand_as(target)
         cells = s[:, None].expand_as(target)
@@ -194,7 +226,7 @@ class TabularQ:
         self.q = state["q"].to(self.device)
 
 
-def make_qlearner(cfg: Config, height: int, width: int, rm: TensorRM, final_on_done: bool,
-                  device: torch.device) -> DeepQ | TabularQ:
+def make_qlearner(cfg: Config, height: int, width: int, rm: TensorRM,
+                  device: torch.device) -> QLearner:
     cls = DeepQ if cfg.agent == "deep" else TabularQ
-    return cls(cfg, height, width, rm, final_on_done, device)
+    return cls(cfg, height, width, rm, device)

@@ -8,7 +8,10 @@ team is evaluated acting together, a metrics row is written, new RMs are saved, 
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import math
+import os
 import random
 import sys
 import time
@@ -23,7 +26,7 @@ from deeprm.envs.named import get_map
 from deeprm.recording import Recorder
 from deeprm.rm.io_json import to_dict
 from deeprm.scene import metric_values
-from deeprm.training import rundir
+from deeprm.training import checkpoint, rundir
 from deeprm.training.agent import AgentRun
 from deeprm.training.evaluate import EvalResult, evaluate_team
 from deeprm.training.initial import initial_rms
@@ -39,8 +42,8 @@ class Run:
         if init.global_rm is not None:
             rundir.write_rm(run_dir / "rms" / "global", "global", init.global_rm)
         self.agents = [
-            AgentRun(cfg, self.map, i, rm, learn=init.learn, final_on_done=init.final_on_done,
-                     device=self.device, seed=cfg.seed * 1000 + i)
+            AgentRun(cfg, self.map, i, rm, learn=init.learn, device=self.device,
+                     seed=cfg.seed * 1000 + i)
             for i, rm in enumerate(init.rms)]
         self.evals, self.written = 0, [0] * len(self.agents)
         self.losses: list[float] = []
@@ -118,15 +121,30 @@ class Run:
 def train(cfg: Config, prepared: rundir.Prepared | None = None) -> Path:
     """Run (or resume) the training described by ``cfg``; returns the run directory.
     ``prepared``: :func:`rundir.prepare`'s answer for ``cfg``, when the caller took it."""
-    cfg, run_dir, resuming, _held = prepared or rundir.prepare(cfg)
+    prepared = prepared or rundir.prepare(cfg)
+    cfg, run_dir, resuming = prepared.cfg, prepared.dir, prepared.resuming
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     random.seed(cfg.seed)
     np.random.seed(cfg.seed)
+    if resuming and not checkpoint.exists(run_dir):
+        # killed before its first checkpoint: the same run from the start gives the same files
+        print(f"{run_dir} has no checkpoint yet: starting it again from step 0")
+        rundir.clear(run_dir, keep=("config.json",))
+        resuming = False
+    state = checkpoint.load(run_dir) if resuming else None
     run = Run(cfg, run_dir)
     metrics, timing = run_dir / "metrics.jsonl", run_dir / "timing.jsonl"
-    if resuming:
-        state = rundir.load_checkpoint(run_dir)
+    if state is not None:
+        state, saved = state
+        changed = _changed(cfg, Config.from_json(saved, f"{run_dir / checkpoint.NAME}"))
+        if changed:
+            raise checkpoint.CheckpointError(
+                f"{run_dir / 'config.json'} no longer matches the run's checkpoint "
+                f"({', '.join(changed)}); restore it, or start again with --overwrite")
+        if state["step"] > cfg.steps:
+            raise ValueError(f"--steps {cfg.steps}: {run_dir} is already at step "
+                             f"{state['step']}")
         run.load_state_dict(state)
         rundir.truncate_jsonl(metrics, state["step"])
         rundir.truncate_jsonl(timing, state["step"])
@@ -142,7 +160,7 @@ def train(cfg: Config, prepared: rundir.Prepared | None = None) -> Path:
         print(note)
     if run.global_info:
         rundir.write_atomic(run_dir / "global.json", json.dumps(run.global_info, indent=2))
-    t0, last_ckpt = time.perf_counter(), time.perf_counter()
+    t0, last_ckpt = time.perf_counter(), -math.inf  # the first evaluation checkpoints
     start = run.step
     bar = tqdm(total=cfg.steps, initial=start, unit="step", disable=not cfg.progress,
                file=sys.stdout, dynamic_ncols=True, mininterval=1.0)
@@ -160,22 +178,40 @@ def train(cfg: Config, prepared: rundir.Prepared | None = None) -> Path:
             rundir.append_jsonl(timing, {
                 "step": run.step, "wall_s": round(wall, 3),
                 "steps_per_s": round((run.step - start) / max(wall, 1e-9), 1),
-                "inducer_seconds": [round(a.stats.inducer_seconds, 3) for a in run.agents]})
+                "inducer_seconds": [round(a.stats.inducer_seconds, 3) for a in run.agents],
+                "rss_mb": _rss_mb()})
             bar.set_postfix(success=f"{row['team_success']:.2f}",
                             steps=f"{row['team_steps']:.0f}",
                             rm="/".join(str(n) for n in row["rm_states"]), refresh=False)
             if time.perf_counter() - last_ckpt >= 60 * cfg.checkpoint_minutes:
-                rundir.save_checkpoint(run_dir, run.state_dict())
+                checkpoint.save(run_dir, run.state_dict(), cfg.to_json())
                 last_ckpt = time.perf_counter()
             if cfg.debug_kill_at and run.step >= cfg.debug_kill_at:
-                import os
                 import signal
                 os.kill(os.getpid(), signal.SIGKILL)  # tests: a crash between checkpoints
     bar.close()
-    rundir.save_checkpoint(run_dir, run.state_dict())
+    checkpoint.save(run_dir, run.state_dict(), cfg.to_json())
     rec.close()
     _summary(run, run_dir, time.perf_counter() - t0)
     return run_dir
+
+
+def _changed(cfg: Config, saved: Config) -> list[str]:
+    """The settings (other than those a resume may set) in which ``cfg`` and ``saved``
+    differ."""
+    return [f"{f.name}: {getattr(saved, f.name)!r} there, {getattr(cfg, f.name)!r} here"
+            for f in dataclasses.fields(Config)
+            if f.name not in rundir.RESUME_FLAGS and f.name != "out"
+            and getattr(cfg, f.name) != getattr(saved, f.name)]
+
+
+def _rss_mb() -> float | None:
+    """This process's resident memory in MiB (Linux: /proc/self/statm), else None."""
+    try:
+        pages = int(Path("/proc/self/statm").read_text().split()[1])
+    except (OSError, ValueError, IndexError):
+        return None
+    return round(pages * os.sysconf("SC_PAGE_SIZE") / 2**20, 1)
 
 
 def _summary(run: Run, run_dir: Path, wall: float) -> None:
