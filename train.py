@@ -6,7 +6,7 @@
     python train.py --resume DIR --steps N  # ... or continue a run to N steps
     python train.py --help                # every option (deeprm/config.py)
 
-``--preset NAME`` (first) picks a named Config from ``deeprm.config.PRESETS``
+``--preset NAME`` (first) picks a named Config from ``deeprm.presets.PRESETS``
 (``three-buttons``, ``rendezvous``, ``rendezvous-10``, larger generated maps, ``demo``);
 the other flags override its fields. Without it, ``--task NAME`` starts from NAME's preset
 where there is one (e.g. ``--task three-buttons-50`` gets that map's budget and episode
@@ -19,7 +19,8 @@ import sys
 
 import tyro
 
-from deeprm.config import PRESETS, Config, task_config
+from deeprm.config import Config
+from deeprm.presets import PRESETS, task_config
 
 
 def parse(argv: list[str]) -> Config:
@@ -50,9 +51,8 @@ def _flag(args: list[str], name: str) -> str | None:
 
 def given_fields(argv: list[str]) -> frozenset[str]:
     """The Config fields that ``argv`` sets (``--name V``, ``--name=V``, ``--no-name``)."""
-    import dataclasses
 
-    names = {f.name for f in dataclasses.fields(Config)}
+    names = set(Config.section_of())
     out = set()
     for arg in argv:
         if not arg.startswith("--"):

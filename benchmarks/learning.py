@@ -23,7 +23,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from deeprm.config import Config, task_config  # noqa: E402
+from deeprm.config import Config  # noqa: E402
+from deeprm.presets import task_config  # noqa: E402
 
 STEPS = {"rendezvous": 40_000, "three-buttons": 50_000}
 OPTIMUM = {"rendezvous": 16, "three-buttons": 17, "rendezvous-10": 21}
@@ -35,13 +36,13 @@ def run_name(task: str, mode: str, agent: str, seed: int, tag: str = "") -> str:
 
 def parse_sets(items: list[str]) -> dict:
     """``key=value`` overrides of Config fields, typed like the field's default."""
-    defaults, out = Config(), {}
+    defaults, out = Config().flat(), {}
     for item in items:
         key, _, value = item.partition("=")
         key = key.replace("-", "_")
-        if not hasattr(defaults, key):
-            raise SystemExit(f"--set: Config has no field {key!r}")
-        kind = type(getattr(defaults, key))
+        if key not in defaults:
+            raise SystemExit(f"--set: Config has no setting {key!r}")
+        kind = type(defaults[key])
         out[key] = value.lower() in ("1", "true", "yes") if kind is bool else kind(value)
     return out
 
@@ -57,7 +58,7 @@ def one(args: tuple) -> str:
                       progress=False, eval_every=2_000, n_envs=1 if agent == "tabular" else 4,
                       **sets)
     resume = (run_dir / "checkpoint.pt").exists()
-    train(Config(resume=run_dir, progress=False) if resume else cfg)
+    train(Config.make(resume=run_dir, progress=False) if resume else cfg)
     return str(run_dir)
 
 

@@ -20,6 +20,10 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from deeprm.config import Config  # noqa: E402
+
 REFERENCE = 100_000  # transitions per agent: the replay (default 100k) is full by then
 
 
@@ -47,9 +51,9 @@ def report(run_dir: Path) -> int:
     picks = [ref] + [r for r in rows if r["step"] > ref["step"]][:: max(1, len(rows) // 8)]
     if picks[-1] is not last:
         picks.append(last)
-    cfg = json.loads((run_dir / "config.json").read_text())
-    print(f"\n{cfg['task']} --rm {cfg['rm']} --agent {cfg['agent']}, {cfg['steps']:,} "
-          f"transitions per agent, replay {cfg['buffer_size']:,}\n")
+    cfg = Config.load(run_dir / "config.json")
+    print(f"\n{cfg.task} --rm {cfg.rm} --agent {cfg.agent}, {cfg.run.steps:,} "
+          f"transitions per agent, replay {cfg.learner.buffer_size:,}\n")
     print("| transitions per agent | RSS (MiB) | vs RSS at the reference |")
     print("|---:|---:|---:|")
     for r in picks:

@@ -1,4 +1,13 @@
-"""Run configuration: one frozen dataclass, named presets, parsed by ``train.py`` with tyro.
+"""Run configuration: frozen dataclasses in sections, named presets, parsed by ``train.py``
+with tyro.
+
+A :class:`Config` holds the task, the RM mode and the agent kind, and one section per
+component: ``env`` (:class:`EnvConfig`), ``learner`` (:class:`LearnerConfig`),
+``induction`` (:class:`InductionConfig`), ``evaluation`` (:class:`EvalConfig`) and ``run``
+(:class:`RunConfig`). Every setting keeps one flat name, unique across sections: the
+command line's flag (``--n-envs``, tyro's ``OmitArgPrefixes``), the experiment runner's
+``--set n_envs=8``, :meth:`Config.make` and :meth:`Config.replace` all use it;
+``config.json`` is nested by section (a flat file of an older run is read too).
 
 ``--steps`` counts environment transitions *per agent* (the paper's x-axis): each training
 iteration steps every agent's batch of ``n_envs`` isolated envs once, so an iteration is
@@ -10,11 +19,14 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import types
 import typing
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Any, Literal
+
+import tyro
+
+from deeprm.jsonfields import convert, describe, fits
 
 RM_MODES = ("learnt", "provided", "none", "global")
 MAX_CONFIG_BYTES = 1 << 20  # a config.json is a few KiB: more is not one
@@ -25,30 +37,9 @@ class ConfigError(ValueError):
 
 
 @dataclass(frozen=True)
-class Config:
-    """Multi-agent QRM with reward machines learnt from traces (the paper's Algorithm 1)."""
+class EnvConfig:
+    """The isolated training envs (deeprm/envs)."""
 
-    task: str = "rendezvous"
-    """Map: a named map (three-buttons, rendezvous, rendezvous-3..10), a generated map
-    (three-buttons-<size>, rendezvous-<size>x<agents>) or a .map file."""
-    rm: Literal["learnt", "provided", "none", "global"] = "learnt"
-    """learnt: Algorithm 1; provided: the paper's hand-made local RMs; none: a 2-state RM
-    reaching uA when the sub-task is done; global: learn one RM from team traces, project."""
-    agent: Literal["deep", "tabular"] = "deep"
-    """deep: DQN with RM-state heads; tabular: exact Q-tables over (cell, u), small maps."""
-    seed: int = 0
-    """Seeds torch, numpy, Python and every env: the same seed gives the same metrics."""
-    steps: int = 100_000
-    """Environment transitions per agent."""
-    out: Path | None = None
-    """Run directory (default: runs/<task>-<rm>-<agent>-s<seed>)."""
-    resume: Path | None = None
-    """Continue the killed run in this directory (its config.json wins)."""
-    device: Literal["cpu", "cuda"] = "cpu"
-    """Where the envs, RMs, replay and Q-networks live (cuda: checked up front, one clear
-    error without a GPU)."""
-
-    # environments
     labelling: Literal["physical", "gated"] = "physical"
     """physical: events fire on the physical change at any task stage (the seed paper's
     implementation); gated: only at the stage where they matter (the original's)."""
@@ -62,7 +53,11 @@ class Config:
     slip: float = 0.02
     """Probability that a move turns 90 degrees, left or right alike (the spec: 0.02)."""
 
-    # deep Q-learning
+
+@dataclass(frozen=True)
+class LearnerConfig:
+    """The Q-learners: deep QRM (DQN over RM-state heads) and tabular QRM."""
+
     qnet: Literal["heads", "per-state"] = "per-state"
     """per-state: one small net per RM state, stacked (default: faster to team success in
     benchmarks/learning.py); heads: a shared torso with one linear head per RM state."""
@@ -113,14 +108,16 @@ class Config:
     warm_start: bool = False
     """On an RM change keep the torso and the heads of surviving states (beyond the paper,
     which resets the Q-functions)."""
-
-    # tabular QRM (the original's hyperparameters)
     alpha: float = 0.8
     """Step size of the tabular Q-updates."""
     beta: float = 50.0
     """Boltzmann inverse temperature of the tabular agent's exploration."""
 
-    # RM induction
+
+@dataclass(frozen=True)
+class InductionConfig:
+    """LearnRM: the inducer's budget and the examples it learns from."""
+
     induction_timeout: float = 120.0
     """Seconds per inducer call before giving up at the current state count."""
     max_rm_states: int = 12
@@ -136,13 +133,34 @@ class Config:
     global_episodes: int = 1_000
     """--rm global: random team episodes collected to learn the global RM from."""
 
-    # evaluation and run
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """Team evaluations: all agents greedy, acting together."""
+
     eval_every: int = 2_000
     """Transitions per agent between team evaluations."""
     eval_episodes: int = 10
     """Team episodes per evaluation (greedy actions, the agents acting together)."""
     eval_max_steps: int = 1_000
     """Step cap of an evaluation episode."""
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """The run: its budget, seed, directory, device and outputs."""
+
+    seed: int = 0
+    """Seeds torch, numpy, Python and every env: the same seed gives the same metrics."""
+    steps: int = 100_000
+    """Environment transitions per agent."""
+    out: Path | None = None
+    """Run directory (default: runs/<task>-<rm>-<agent>-s<seed>)."""
+    resume: Path | None = None
+    """Continue the killed run in this directory (its config.json wins)."""
+    device: Literal["cpu", "cuda"] = "cpu"
+    """Where the envs, RMs, replay and Q-networks live (cuda: checked up front, one clear
+    error without a GPU)."""
     checkpoint_minutes: float = 5.0
     """Wall-clock minutes between checkpoints (taken at evaluation points; 0: every one)."""
     threads: int = 1
@@ -157,42 +175,103 @@ class Config:
     debug_kill_at: int = 0
     """Tests only: SIGKILL the process at the first evaluation at or after this step."""
 
+
+@dataclass(frozen=True)
+class Config:
+    """Multi-agent QRM with reward machines learnt from traces (the paper's Algorithm 1)."""
+
+    task: str = "rendezvous"
+    """Map: a named map (three-buttons, rendezvous, rendezvous-3..10), a generated map
+    (three-buttons-<size>, rendezvous-<size>x<agents>) or a .map file."""
+    rm: Literal["learnt", "provided", "none", "global"] = "learnt"
+    """learnt: Algorithm 1; provided: the paper's hand-made local RMs; none: no RM structure
+    (the RM u0 -done-> uA); global: learn one RM from team traces, project it."""
+    agent: Literal["deep", "tabular"] = "deep"
+    """deep: DQN with RM-state heads; tabular: exact Q-tables over (cell, u), small maps."""
+    env: Annotated[EnvConfig, tyro.conf.OmitArgPrefixes] = field(default_factory=EnvConfig)
+    """The isolated training envs."""
+    learner: Annotated[LearnerConfig, tyro.conf.OmitArgPrefixes] = field(
+        default_factory=LearnerConfig)
+    """Deep and tabular QRM."""
+    induction: Annotated[InductionConfig, tyro.conf.OmitArgPrefixes] = field(
+        default_factory=InductionConfig)
+    """RM induction."""
+    evaluation: Annotated[EvalConfig, tyro.conf.OmitArgPrefixes] = field(
+        default_factory=EvalConfig)
+    """Team evaluations."""
+    run: Annotated[RunConfig, tyro.conf.OmitArgPrefixes] = field(default_factory=RunConfig)
+    """The run itself."""
+
+    # -- flat names ---------------------------------------------------------------------------
+    @classmethod
+    def section_of(cls) -> dict[str, str | None]:
+        """Every setting's flat name -> its section (None: a field of Config itself)."""
+        return _SECTION_OF
+
+    @classmethod
+    def make(cls, **settings: Any) -> Config:
+        """A Config from flat settings (``Config.make(task="three-buttons", n_envs=8)``)."""
+        return cls().replace(**settings)
+
+    def replace(self, **settings: Any) -> Config:
+        """This Config with flat settings replaced (ConfigError for an unknown name)."""
+        top: dict[str, Any] = {}
+        nested: dict[str, dict[str, Any]] = {}
+        for name, value in settings.items():
+            if name not in _SECTION_OF:
+                raise ConfigError(f"unknown setting {name!r}")
+            section = _SECTION_OF[name]
+            if section is None:
+                top[name] = value
+            else:
+                nested.setdefault(section, {})[name] = value
+        for section, values in nested.items():
+            top[section] = dataclasses.replace(getattr(self, section), **values)
+        return dataclasses.replace(self, **top)
+
+    def flat(self) -> dict[str, Any]:
+        """Every setting by its flat name."""
+        return {name: getattr(self, name) if section is None
+                else getattr(getattr(self, section), name)
+                for name, section in _SECTION_OF.items()}
+
+    # -- checks -------------------------------------------------------------------------------
     def validate(self) -> Config:
         """Raise ConfigError naming the first impossible setting; returns self."""
+        flat = self.flat()
         positive = ("steps", "n_envs", "max_steps", "hidden", "embed", "batch_size",
                     "buffer_size", "target_update", "eval_every", "eval_episodes",
                     "eval_max_steps", "threads", "max_rm_states", "global_episodes", "n_step")
         for name in positive:
-            if getattr(self, name) < 1:
-                raise ConfigError(f"--{name.replace('_', '-')} must be >= 1, "
-                                 f"got {getattr(self, name)}")
+            if flat[name] < 1:
+                raise ConfigError(f"--{name.replace('_', '-')} must be >= 1, got {flat[name]}")
         checks = [
-            (0 < self.gamma < 1, "--gamma must be in (0, 1)"),
-            (self.lr > 0, "--lr must be positive"),
-            (0 <= self.tau < 1, "--tau must be in [0, 1)"),
-            (0 <= self.eps_end <= self.eps_start <= 1, "need 0 <= --eps-end <= --eps-start <= 1"),
-            (0 < self.alpha <= 1, "--alpha must be in (0, 1]"),
-            (0 <= self.sync_prob <= 1, "--sync-prob must be in [0, 1]"),
-            (0 <= self.slip < 1, "--slip must be in [0, 1)"),
-            (self.induction_timeout > 0, "--induction-timeout must be positive"),
-            (self.checkpoint_minutes >= 0, "--checkpoint-minutes must be >= 0"),
-            (self.max_rm_states >= 2, "--max-rm-states must be >= 2"),
-            (0 <= self.advantage < 1, "--advantage must be in [0, 1)"),
-            (self.n_step == 1 or self.agent == "deep",
+            (0 < flat["gamma"] < 1, "--gamma must be in (0, 1)"),
+            (flat["lr"] > 0, "--lr must be positive"),
+            (0 <= flat["tau"] < 1, "--tau must be in [0, 1)"),
+            (0 <= flat["eps_end"] <= flat["eps_start"] <= 1,
+             "need 0 <= --eps-end <= --eps-start <= 1"),
+            (0 < flat["alpha"] <= 1, "--alpha must be in (0, 1]"),
+            (0 <= flat["sync_prob"] <= 1, "--sync-prob must be in [0, 1]"),
+            (0 <= flat["slip"] < 1, "--slip must be in [0, 1)"),
+            (flat["induction_timeout"] > 0, "--induction-timeout must be positive"),
+            (flat["checkpoint_minutes"] >= 0, "--checkpoint-minutes must be >= 0"),
+            (flat["max_rm_states"] >= 2, "--max-rm-states must be >= 2"),
+            (0 <= flat["advantage"] < 1, "--advantage must be in [0, 1)"),
+            (flat["n_step"] == 1 or self.agent == "deep",
              "--n-step > 1 needs --agent deep (the tabular agent updates online)"),
         ]
         # inf: induction_timeout and checkpoint_minutes mean "never"; nan means nothing
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
+        for name, value in flat.items():
             if isinstance(value, float) and (math.isnan(value) or (
-                    math.isinf(value) and f.name not in ("induction_timeout",
-                                                         "checkpoint_minutes"))):
-                checks.insert(0, (False, f"--{f.name.replace('_', '-')} must be a finite "
+                    math.isinf(value) and name not in ("induction_timeout",
+                                                       "checkpoint_minutes"))):
+                checks.insert(0, (False, f"--{name.replace('_', '-')} must be a finite "
                                          f"number, got {value}"))
         for ok, message in checks:
             if not ok:
                 raise ConfigError(message)
-        if self.device == "cuda":
+        if flat["device"] == "cuda":
             import torch
 
             if not torch.cuda.is_available():
@@ -202,20 +281,24 @@ class Config:
         return self
 
     def run_dir(self) -> Path:
-        if self.out is not None:
-            return Path(self.out)
-        return Path("runs") / f"{self.task}-{self.rm}-{self.agent}-s{self.seed}"
+        if self.run.out is not None:
+            return Path(self.run.out)
+        return Path("runs") / f"{self.task}-{self.rm}-{self.agent}-s{self.run.seed}"
 
+    # -- config.json --------------------------------------------------------------------------
     def to_json(self) -> str:
-        data = {k: (str(v) if isinstance(v, Path) else v)
-                for k, v in dataclasses.asdict(self).items()}
-        return json.dumps(data, indent=2, sort_keys=True)
+        """The config as JSON, nested by section."""
+        def plain(obj: object) -> object:
+            return {k: plain(v) for k, v in obj.items()} if isinstance(obj, dict) else \
+                str(obj) if isinstance(obj, Path) else obj
+
+        return json.dumps(plain(dataclasses.asdict(self)), indent=2, sort_keys=True)
 
     @classmethod
     def from_json(cls, text: str, source: str = "<config>") -> Config:
-        """A Config from ``to_json``'s text; ConfigError naming ``source`` and the field for
-        anything else (not JSON, not an object, a value of the wrong type). Fields missing
-        from the text take their defaults; unknown keys are refused."""
+        """A Config from ``to_json``'s text (or a flat file of an older run); ConfigError
+        naming ``source`` and the setting for anything else (not JSON, not an object, an
+        unknown setting, a value of the wrong type). Missing settings take their defaults."""
         try:
             data = json.loads(text)
         except json.JSONDecodeError as e:
@@ -225,21 +308,30 @@ class Config:
         if not isinstance(data, dict):
             raise ConfigError(f"{source}: expected a JSON object of settings, "
                               f"got {type(data).__name__}")
-        hints = typing.get_type_hints(cls)
-        unknown = sorted(set(data) - set(hints))
-        if unknown:
-            raise ConfigError(f"{source}: unknown setting(s) {', '.join(map(repr, unknown))}")
-        fields = {}
+        flat: dict[str, Any] = {}
         for key, value in data.items():
-            if not _fits(value, hints[key]):
-                raise ConfigError(f"{source}: {key!r} must be {_describe(hints[key])}, "
+            if key in _SECTIONS:
+                if not isinstance(value, dict):
+                    raise ConfigError(f"{source}: {key!r} must be an object of settings")
+                for name, inner in value.items():
+                    if _SECTION_OF.get(name) != key:
+                        raise ConfigError(f"{source}: unknown setting {key}.{name}")
+                    if name in flat:
+                        raise ConfigError(f"{source}: {name!r} is given twice")
+                    flat[name] = inner
+            elif key in _SECTION_OF:
+                if key in flat:
+                    raise ConfigError(f"{source}: {key!r} is given twice")
+                flat[key] = value
+            else:
+                raise ConfigError(f"{source}: unknown setting {key!r}")
+        for name, value in flat.items():
+            hint = _HINTS[name]
+            if not fits(value, hint):
+                raise ConfigError(f"{source}: {name!r} must be {describe(hint)}, "
                                   f"got {json.dumps(value)[:60]}")
-            if key in ("out", "resume") and value is not None:
-                value = Path(value)
-            elif hints[key] is float:
-                value = float(value)  # _fits checked the range
-            fields[key] = value
-        return cls(**fields)
+            flat[name] = convert(value, hint)
+        return cls.make(**flat)
 
     @classmethod
     def load(cls, path: Path) -> Config:
@@ -259,76 +351,11 @@ class Config:
             raise ConfigError(f"{path}: {e}") from None
 
 
-def _fits(value: object, hint: object) -> bool:
-    """Does the JSON value ``value`` fit the field type ``hint``?"""
-    if typing.get_origin(hint) is Literal:
-        return any(value == a and type(value) is type(a) for a in typing.get_args(hint))
-    if typing.get_origin(hint) in (typing.Union, types.UnionType):
-        return any(_fits(value, h) for h in typing.get_args(hint))
-    if hint is type(None):
-        return value is None
-    if hint is Path or hint is str:
-        return isinstance(value, str)
-    if hint is bool:
-        return isinstance(value, bool)
-    if hint is int:  # as torch holds it: an int64
-        return isinstance(value, int) and not isinstance(value, bool) and \
-            -(2**63) <= value < 2**63
-    if hint is float:
-        return isinstance(value, float) or (
-            isinstance(value, int) and not isinstance(value, bool) and abs(value) < 2**63)
-    return False
-
-
-def _describe(hint: object) -> str:
-    if typing.get_origin(hint) is Literal:
-        return "one of " + ", ".join(json.dumps(a) for a in typing.get_args(hint))
-    args = [a for a in typing.get_args(hint) if a is not type(None)]
-    if args:
-        return _describe(args[0]) + " or null"
-    return {int: "an integer (64-bit)", float: "a number", bool: "true or false", str: "a string",
-            Path: "a path (a string)"}.get(hint, str(hint))
-
-
-# Named presets: defaults per task; every field can still be overridden on the command line.
-PRESETS: dict[str, Config] = {
-    "rendezvous": Config(task="rendezvous"),
-    # measured (docs/training.md): with every event treated as possibly necessary the agents
-    # learn the paper's RMs (A2 and A3 without their back edges) and reach team success at
-    # 8k-10k transitions; "shared" gives smaller RMs, equivalent on the env's traces only.
-    "three-buttons": Config(task="three-buttons", necessary_events="all"),
-    "rendezvous-10": Config(task="rendezvous-10", steps=300_000),
-    # Large ThreeButtons maps: gamma near 1 (on 50x50 gamma 0.9 puts A1's values at yellow
-    # near 0.9^70 ~ 6e-4, below the net's error), a replay as large as the budget (A1's rare
-    # goal episodes left a 100k one too soon) and, on 50x50, --eps-restart (a late relearn
-    # had reset Q with epsilon at its floor) and n-step QRM targets (5 on 25x25, 10 on
-    # 50x50): with them learnt RMs reach team success 1.0 (50x50: first at 700k
-    # transitions), where one-step QRM never did on 50x50 in 2M (docs/benchmarks.md).
-    "three-buttons-25": Config(task="three-buttons-25", steps=500_000, max_steps=2_500,
-                               eval_max_steps=2_500, eps_decay=200_000, gamma=0.95,
-                               buffer_size=500_000, eval_every=10_000, n_step=5),
-    "three-buttons-50": Config(task="three-buttons-50", steps=2_000_000, max_steps=5_000,
-                               eval_max_steps=5_000, eps_decay=500_000, n_envs=32,
-                               gamma=0.99, buffer_size=2_000_000, eval_every=20_000,
-                               eps_restart=True, n_step=10),
-    "rendezvous-25x2": Config(task="rendezvous-25x2", steps=300_000, n_envs=16, gamma=0.95,
-                              max_steps=2_500, eval_max_steps=2_500, eps_decay=60_000,
-                              eval_every=20_000),
-    # measured: learnt RMs first reached team success at 240k transitions (docs/benchmarks.md)
-    "rendezvous-25x4": Config(task="rendezvous-25x4", steps=400_000, n_envs=16, gamma=0.95,
-                              max_steps=2_500, eval_max_steps=2_500, eps_decay=60_000,
-                              eval_every=20_000),
-    "rendezvous-25x10": Config(task="rendezvous-25x10", steps=600_000, n_envs=16, gamma=0.95,
-                               max_steps=2_500, eval_max_steps=2_500, eps_decay=90_000,
-                               eval_every=20_000),
-    "demo": Config(task="rendezvous", steps=30_000, out=Path("runs/demo")),
-}
-
-
-def task_config(task: str, **fields: object) -> Config:
-    """What ``--task NAME`` means: the task's preset where one is named ``task`` (otherwise
-    the defaults), with ``fields`` replaced."""
-    base = PRESETS.get(task)
-    if base is None or base.task != task:
-        base = Config(task=task)
-    return dataclasses.replace(base, **fields)
+_SECTIONS = {"env": EnvConfig, "learner": LearnerConfig, "induction": InductionConfig,
+             "evaluation": EvalConfig, "run": RunConfig}
+_SECTION_OF: dict[str, str | None] = {
+    **{f.name: None for f in dataclasses.fields(Config) if f.name not in _SECTIONS},
+    **{f.name: key for key, cls in _SECTIONS.items() for f in dataclasses.fields(cls)}}
+_HINTS: dict[str, object] = {
+    **{k: v for k, v in typing.get_type_hints(Config).items() if k not in _SECTIONS},
+    **{k: v for cls in _SECTIONS.values() for k, v in typing.get_type_hints(cls).items()}}

@@ -193,8 +193,8 @@ def test_paper_grid():
     assert [(j.task, j.seed) for j in jobs if j.mode == "global"] == [("three-buttons", 0),
                                                                       ("rendezvous", 0)]
     cfg = jobs[0].config(Path("runs/bench"))
-    assert (cfg.steps, cfg.eval_every, cfg.n_envs) == (50_000, 2_000, 4)
-    assert jobs[-1].config(Path("x")).steps == 40_000
+    assert (cfg.run.steps, cfg.evaluation.eval_every, cfg.env.n_envs) == (50_000, 2_000, 4)
+    assert jobs[-1].config(Path("x")).run.steps == 40_000
     assert str(jobs[0].run_dir(Path("runs/bench"))) == "runs/bench/three-buttons-provided-deep-s0"
     assert parse_overrides(["eval_episodes=2", "double=true", "task=x"]) == {
         "eval_episodes": 2, "double": True, "task": "x"}

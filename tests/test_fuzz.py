@@ -30,11 +30,12 @@ pytest.importorskip("hypothesis", reason="the fuzz tests need hypothesis (pip in
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from deeprm.config import PRESETS, Config, ConfigError
+from deeprm.config import Config, ConfigError
 from deeprm.envs.mapfile import MapError, format_map, parse_map
 from deeprm.envs.named import get_map
 from deeprm.envs.play import SCRIPTS, ActionsError, load_actions
 from deeprm.induction.traces import TraceError, TraceSet, misfits
+from deeprm.presets import PRESETS
 from deeprm.replay import ReplayError, frames, load_run, title
 from deeprm.rm import RewardMachine, RMError, RMWarning, load, loads, to_json, to_text
 from deeprm.rm.library import DATA_DIR, rendezvous_local, task_rms

@@ -7,12 +7,12 @@ import re
 
 import torch
 
-from deeprm.config import task_config
 from deeprm.envs.grid import N_ACTIONS
 from deeprm.envs.named import get_map
 from deeprm.envs.team_env import TeamGridEnv
 from deeprm.induction.collect import run_episodes
 from deeprm.induction.traces import misfits
+from deeprm.presets import task_config
 from deeprm.rm import project
 from deeprm.tasks import local_propositions
 from deeprm.training import initial
@@ -21,8 +21,8 @@ from deeprm.training import initial
 def fresh_team_traces(gridmap, cfg, episodes: int, seed: int):
     """Random team episodes the global RM has never seen (another seed than its own), in
     the env the run learnt it in (``cfg``'s labelling and slip)."""
-    env = TeamGridEnv(gridmap, batch_size=64, max_steps=cfg.max_steps, labelling=cfg.labelling,
-                      slip=cfg.slip, seed=seed)
+    env = TeamGridEnv(gridmap, batch_size=64, max_steps=cfg.env.max_steps,
+                      labelling=cfg.env.labelling, slip=cfg.env.slip, seed=seed)
     gen = torch.Generator().manual_seed(seed)
     return run_episodes(env, episodes, lambda td: torch.randint(
         0, N_ACTIONS, (64, gridmap.n_agents), generator=gen), ("agents", "action"))

@@ -3,8 +3,6 @@ advantage learning (``--advantage``)."""
 
 from __future__ import annotations
 
-import dataclasses
-
 import pytest
 import torch
 from tensordict import TensorDict
@@ -87,8 +85,8 @@ def test_one_step_equals_qrm_targets():
 
 
 def test_window_cuts_at_episode_ends_and_survives_a_checkpoint():
-    cfg = dataclasses.replace(Config(), n_step=3, buffer_size=100, learning_starts=10**9)
-    q = DeepQ(cfg, 5, 5, TensorRM(A2), torch.device("cpu"))
+    cfg = Config().replace(n_step=3, buffer_size=100, learning_starts=10**9)
+    q = DeepQ(cfg.learner, 5, 5, TensorRM(A2), torch.device("cpu"))
     # two envs; env 0's episode ends after t=1 (done), env 1 never ends; obs encode t
     ends = [[False, False], [True, False], [False, False], [False, False], [False, False]]
     for t, done in enumerate(ends):
@@ -108,14 +106,14 @@ def test_window_cuts_at_episode_ends_and_survives_a_checkpoint():
     assert stored["terminated"].tolist() == [True, False, True, False, False, False]
     assert stored["next", "observation"][:, 0].tolist() == [2, 3, 2, 4, 5, 5]
     # a resumed learner holds the same window: the next n-step transition is the same
-    r = DeepQ(cfg, 5, 5, TensorRM(A2), torch.device("cpu"))
+    r = DeepQ(cfg.learner, 5, 5, TensorRM(A2), torch.device("cpu"))
     r.load_state_dict(saved)
     assert len(r.window) == 2 and r.window[-1]["observation"][0, 0] == 2
 
 
 def test_n_step_needs_the_deep_agent():
     with pytest.raises(ValueError, match="--n-step"):
-        Config(agent="tabular", n_step=3).validate()
+        Config.make(agent="tabular", n_step=3).validate()
 
 
 def test_advantage_learning_lowers_only_non_greedy_targets():

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import pytest
 import torch
 from tensordict import TensorDict
@@ -122,9 +120,9 @@ def test_transfer_keeps_surviving_states(kind):
 
 
 def test_tabular_update_is_alpha_step_for_every_state():
-    cfg = Config(agent="tabular", alpha=0.5, gamma=0.9)
+    cfg = Config.make(agent="tabular", alpha=0.5, gamma=0.9)
     trm = TensorRM(A2)
-    tab = TabularQ(cfg, 10, 10, trm, device=torch.device("cpu"))
+    tab = TabularQ(cfg.learner, 10, 10, trm, device=torch.device("cpu"))
     tab.q.fill_(1.0)
     bg = 1 << A2.propositions.index("bg")
     batch = TensorDict({"observation": torch.tensor([[0, 0]]), "action": torch.tensor([2]),
@@ -139,7 +137,7 @@ def test_tabular_update_is_alpha_step_for_every_state():
 
 
 def test_rm_change_rebuilds_heads_and_keeps_replay():
-    cfg = dataclasses.replace(Config(task="three-buttons"), n_envs=3, learning_starts=10**9)
+    cfg = Config(task="three-buttons").replace(n_envs=3, learning_starts=10**9)
     m = get_map("three-buttons")
     props = A2.propositions
     run = AgentRun(cfg, m, 1, RewardMachine.trivial(props), learn=True,
@@ -163,17 +161,17 @@ def test_rm_change_rebuilds_heads_and_keeps_replay():
 
 @pytest.mark.parametrize("restart", [False, True])
 def test_epsilon_restarts_on_an_rm_change_only_if_asked(restart):
-    cfg = dataclasses.replace(Config(task="three-buttons"), n_envs=2, learning_starts=10**9,
+    cfg = Config(task="three-buttons").replace(n_envs=2, learning_starts=10**9,
                               eps_decay=100, eps_restart=restart)
     run = AgentRun(cfg, get_map("three-buttons"), 1, RewardMachine.trivial(A2.propositions),
                    learn=True, device=torch.device("cpu"), seed=0)
-    assert run.epsilon == cfg.eps_start  # no goal trace yet: explore fully
+    assert run.epsilon == cfg.learner.eps_start  # no goal trace yet: explore fully
     run.set_rm(A2)
     for _ in range(100):
         run.step()
-    assert run.epsilon == pytest.approx(cfg.eps_end)
+    assert run.epsilon == pytest.approx(cfg.learner.eps_end)
     run.set_rm(RewardMachine.trivial(A2.propositions))
-    assert run.epsilon == pytest.approx(cfg.eps_start if restart else cfg.eps_end)
+    assert run.epsilon == pytest.approx(cfg.learner.eps_start if restart else cfg.learner.eps_end)
 
 
 
@@ -181,9 +179,9 @@ def test_epsilon_restarts_on_an_rm_change_only_if_asked(restart):
 def test_target_parameters_follow_torchrl_updaters(tau):
     """Hard copies every ``target_update`` gradient steps (clocked over the whole run, so a
     relearn keeps the schedule), or Polyak averaging with ``--tau``."""
-    cfg = dataclasses.replace(Config(), learning_starts=1, batch_size=8, target_update=3,
+    cfg = Config().replace(learning_starts=1, batch_size=8, target_update=3,
                               tau=tau)
-    q = DeepQ(cfg, 5, 5, TensorRM(A2), torch.device("cpu"))
+    q = DeepQ(cfg.learner, 5, 5, TensorRM(A2), torch.device("cpu"))
     batch = TensorDict({"observation": torch.zeros(8, 2, dtype=torch.long),
                         "action": torch.zeros(8, dtype=torch.long),
                         "label": torch.zeros(8, dtype=torch.long),

@@ -75,9 +75,9 @@ def _run_without_checkpoint(tmp_path):
 
 
 def train_cli_config(run):
-    return Config(task="rendezvous", rm="provided", steps=400, eval_every=200,
-                  eval_episodes=1, eval_max_steps=20, learning_starts=100, progress=False,
-                  rerun="off", out=run)
+    return Config.make(task="rendezvous", rm="provided", steps=400, eval_every=200,
+                       eval_episodes=1, eval_max_steps=20, learning_starts=100,
+                       progress=False, rerun="off", out=run)
 
 
 @pytest.mark.parametrize("content", ["evil", "empty", "truncated", "random", "foreign"])
@@ -149,21 +149,32 @@ def test_ctrl_c_at_start_leaves_no_half_made_run(tmp_path):
 
 
 # -- 4: a resumed run's config is checked ---------------------------------------------------
+def _with(cfg: dict, name: str, value: object) -> dict:
+    """config.json's data with one setting (by its flat name) replaced, in its section."""
+    section = Config.section_of()[name]
+    if section is None:
+        return {**cfg, name: value}
+    return {**cfg, section: {**cfg[section], name: value}}
+
+
 def test_a_bad_saved_config_is_refused_on_resume(learnt_run, capsys):
     path = learnt_run / "config.json"
     cfg = json.loads(path.read_text())
-    for bad, message in [({"steps": -5}, "--steps must be >= 1"),
-                         ({"steps": "many"}, "'steps' must be an integer"),
-                         ({"gamma": None}, "'gamma' must be a number"),
-                         ({"rm": "magic"}, "'rm' must be one of")]:
-        path.write_text(json.dumps({**cfg, **bad}))
+    for (name, value), message in [(("steps", -5), "--steps must be >= 1"),
+                                   (("steps", "many"), "'steps' must be an integer"),
+                                   (("gamma", None), "'gamma' must be a number"),
+                                   (("rm", "magic"), "'rm' must be one of")]:
+        path.write_text(json.dumps(_with(cfg, name, value)))
         assert train_here("--resume", str(learnt_run)) == 2
         err = _error(capsys)
         assert str(path) in err and message in err, err
     path.write_text("[1, 2")
     assert train_here("--resume", str(learnt_run)) == 2
     assert f"{path}:1: not valid JSON" in _error(capsys)
-    path.write_text(json.dumps({**cfg, "n_envs": cfg["n_envs"] * 2}))
+    path.write_text(json.dumps({**cfg, "steps": 5}))  # twice: in "run" and at the top
+    assert train_here("--resume", str(learnt_run)) == 2
+    assert "'steps' is given twice" in _error(capsys)
+    path.write_text(json.dumps(_with(cfg, "n_envs", cfg["env"]["n_envs"] * 2)))
     assert train_here("--resume", str(learnt_run)) == 2
     err = _error(capsys)
     assert "no longer matches the run's checkpoint" in err and "n_envs" in err
@@ -183,7 +194,7 @@ def test_resume_with_steps_continues_the_run(tmp_path):
     assert train_here(*TINY, "--out", str(run)) == 0
     assert train_here("--resume", str(run), "--steps", "600") == 0
     assert (run / "metrics.jsonl").read_text() == (whole / "metrics.jsonl").read_text()
-    assert json.loads((run / "config.json").read_text())["steps"] == 600
+    assert json.loads((run / "config.json").read_text())["run"]["steps"] == 600
     assert json.loads((run / "summary.json").read_text())["steps"] == 600
     assert train_here("--resume", str(run), "--steps", "200") == 2  # already past it
 

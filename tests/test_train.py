@@ -15,7 +15,7 @@ from tests.train_cli import LEARNT_RUN, ROOT, rows, train, train_here
 
 def test_run_directory_layout(learnt_run):
     cfg = json.loads((learnt_run / "config.json").read_text())
-    assert cfg["task"] == "rendezvous" and cfg["rm"] == "learnt" and cfg["steps"] == 1600
+    assert cfg["task"] == "rendezvous" and cfg["rm"] == "learnt" and cfg["run"]["steps"] == 1600
     table = rows(learnt_run)
     assert [r["step"] for r in table] == [400, 800, 1200, 1600]
     for r in table:
@@ -125,13 +125,13 @@ def test_task_starts_from_its_preset():
     from deeprm.config import Config
 
     cli = train_cli.cli()
-    assert cli.parse(["--task", "three-buttons"]).necessary_events == "all"
-    assert cli.parse(["--task=three-buttons", "--necessary-events", "off"]).necessary_events \
-        == "off"
+    assert cli.parse(["--task", "three-buttons"]).induction.necessary_events == "all"
+    assert cli.parse(["--task=three-buttons", "--necessary-events", "off"]
+                     ).induction.necessary_events == "off"
     big = cli.parse(["--task", "three-buttons-50", "--seed", "3"])
-    assert (big.steps, big.max_steps, big.seed) == (2_000_000, 5_000, 3)
+    assert (big.run.steps, big.env.max_steps, big.run.seed) == (2_000_000, 5_000, 3)
     assert cli.parse(["--task", "rendezvous"]) == Config(task="rendezvous")
-    assert cli.parse(["--preset", "demo"]).steps == 30_000
+    assert cli.parse(["--preset", "demo"]).run.steps == 30_000
 
 
 def test_a_run_directory_has_one_writer(learnt_run):
@@ -149,16 +149,40 @@ def test_a_run_directory_has_one_writer(learnt_run):
 
 
 def test_every_flag_has_its_help():
-    """Each Config field carries a docstring (tyro prints it in ``train.py --help``)."""
+    """Each field of Config and of its sections carries a docstring (tyro prints it in
+    ``train.py --help``), and every flat name is unique across sections."""
     import ast
     import inspect
 
     from deeprm import config
 
-    body = next(n for n in ast.parse(inspect.getsource(config)).body
-                if isinstance(n, ast.ClassDef) and n.name == "Config").body
-    bare = [stmt.target.id for stmt, after in zip(body, body[1:] + [None], strict=True)
-            if isinstance(stmt, ast.AnnAssign)
-            and not (isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant)
-                     and isinstance(after.value.value, str))]
+    classes = [n for n in ast.parse(inspect.getsource(config)).body
+               if isinstance(n, ast.ClassDef) and n.name.endswith("Config")]
+    assert {c.name for c in classes} >= {"Config", "EnvConfig", "LearnerConfig",
+                                          "InductionConfig", "EvalConfig", "RunConfig"}
+    bare, names = [], []
+    for cls in classes:
+        body = cls.body
+        for stmt, after in zip(body, body[1:] + [None], strict=True):
+            if isinstance(stmt, ast.AnnAssign):
+                names.append(stmt.target.id)
+                if not (isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant)
+                        and isinstance(after.value.value, str)):
+                    bare.append(f"{cls.name}.{stmt.target.id}")
     assert bare == []
+    assert len(names) == len(set(names))
+
+
+def test_flat_names_reach_every_section():
+    from deeprm.config import Config, ConfigError
+
+    cfg = Config.make(task="three-buttons", n_envs=8, lr=0.01, max_rm_states=5,
+                      eval_every=100, seed=3)
+    assert (cfg.env.n_envs, cfg.learner.lr, cfg.induction.max_rm_states,
+            cfg.evaluation.eval_every, cfg.run.seed) == (8, 0.01, 5, 100, 3)
+    assert cfg.flat()["n_envs"] == 8 and cfg.replace(n_envs=2).env.n_envs == 2
+    assert Config.from_json(cfg.to_json()) == cfg
+    flat = json.dumps({k: str(v) if k == "out" and v else v for k, v in cfg.flat().items()})
+    assert Config.from_json(flat) == cfg  # a flat config.json (an older run) reads the same
+    with pytest.raises(ConfigError, match="unknown setting 'n_env'"):
+        cfg.replace(n_env=3)

@@ -24,32 +24,16 @@ from __future__ import annotations
 
 import random
 import re
-from collections import deque
 from collections.abc import Iterable
 
-from deeprm.envs.layout import DOOR_BLOCKS, DOOR_COLOURS, Cell, GridMap
+from deeprm.envs.layout import DOOR_BLOCKS, DOOR_COLOURS, Cell, GridMap, reachable
 from deeprm.envs.mapfile import MapError
 from deeprm.tasks import MAX_RENDEZVOUS_AGENTS
 
 MIN_GEN_SIZE, MAX_GEN_SIZE = 7, 50
 MAX_WALL_DENSITY = 0.4
-_STEPS = ((-1, 0), (0, 1), (1, 0), (0, -1))
 _THREE_BUTTONS_NAME = re.compile(r"three-buttons-(\d+)(?:-s(\d+))?")
 _RENDEZVOUS_NAME = re.compile(r"rendezvous-(\d+)x(\d+)(?:-s(\d+))?(?:-w(\d+))?")
-
-
-def reachable(m: GridMap, source: Cell, blocked: Iterable[Cell] = ()) -> set[Cell]:
-    """Cells reachable from ``source`` by 4-neighbour moves avoiding walls and ``blocked``."""
-    avoid = m.walls | frozenset(blocked)
-    seen, todo = {source}, deque([source])
-    while todo:
-        r, c = todo.popleft()
-        for dr, dc in _STEPS:
-            nxt = (r + dr, c + dc)
-            if nxt not in seen and m.in_bounds(nxt) and nxt not in avoid:
-                seen.add(nxt)
-                todo.append(nxt)
-    return seen
 
 
 def check_solvable(m: GridMap) -> None:

@@ -12,6 +12,8 @@ Agents are 0-indexed here (agent 0 is the paper's A1).
 
 from __future__ import annotations
 
+from collections import deque
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 Cell = tuple[int, int]
@@ -47,3 +49,20 @@ class GridMap:
     def in_bounds(self, cell: Cell) -> bool:
         r, c = cell
         return 0 <= r < self.height and 0 <= c < self.width
+
+
+STEPS = ((-1, 0), (0, 1), (1, 0), (0, -1))  # the four moves between neighbouring cells
+
+
+def reachable(m: GridMap, source: Cell, blocked: Iterable[Cell] = ()) -> set[Cell]:
+    """Cells reachable from ``source`` by 4-neighbour moves avoiding walls and ``blocked``."""
+    avoid = m.walls | frozenset(blocked)
+    seen, todo = {source}, deque([source])
+    while todo:
+        r, c = todo.popleft()
+        for dr, dc in STEPS:
+            nxt = (r + dr, c + dc)
+            if nxt not in seen and m.in_bounds(nxt) and nxt not in avoid:
+                seen.add(nxt)
+                todo.append(nxt)
+    return seen

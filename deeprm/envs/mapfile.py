@@ -195,7 +195,7 @@ class _Parser:
 
     def check_reachable(self, m: GridMap) -> None:
         """A MapError at the cell that the agent who needs it cannot reach, if any."""
-        from deeprm.envs.oracle import unreachable  # (oracle imports this module)
+        from deeprm.envs.oracle import unreachable
 
         why = unreachable(m)
         if why is None:

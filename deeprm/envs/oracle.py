@@ -20,8 +20,7 @@ from __future__ import annotations
 import itertools
 from typing import TYPE_CHECKING
 
-from deeprm.envs.generate import reachable
-from deeprm.envs.layout import DOOR_BLOCKS, Cell, GridMap
+from deeprm.envs.layout import DOOR_BLOCKS, Cell, GridMap, reachable
 
 if TYPE_CHECKING:
     import torch

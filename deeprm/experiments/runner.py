@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import dataclasses
 import json
 import os
 import time
@@ -24,8 +23,9 @@ from dataclasses import dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
 
-from deeprm.config import Config, task_config
+from deeprm.config import Config
 from deeprm.experiments.report import cumulative_wall, read_jsonl
+from deeprm.presets import task_config
 
 BACKENDS = ("local", "ray")
 RAY_HINT = "the ray backend needs Ray: pip install 'deeprm[ray]'"
@@ -64,7 +64,7 @@ class JobResult:
 
 def parse_overrides(items: Sequence[str]) -> dict:
     """``["eval_episodes=2", "double=true"]`` -> Config field overrides (checked names)."""
-    fields = {f.name: f for f in dataclasses.fields(Config)}
+    fields = Config.section_of()
     out = {}
     for item in items:
         key, sep, text = item.partition("=")
@@ -84,8 +84,11 @@ def _mismatch(job: Job, run_dir: Path) -> str | None:
     path = run_dir / "config.json"
     if not path.exists():
         return None
-    saved = json.loads(path.read_text())
-    wanted = dataclasses.asdict(job.config(run_dir.parent))
+    try:
+        saved = Config.from_json(path.read_text(), str(path)).flat()
+    except ValueError:
+        return "existing run kept (its config.json does not parse)"
+    wanted = job.config(run_dir.parent).flat()
     keys = ("task", "rm", "agent", "seed", *job.overrides)
     diff = [f"{k}={saved.get(k)!r} (asked {wanted[k]!r})" for k in keys
             if k in wanted and saved.get(k) != wanted[k]]
@@ -103,12 +106,12 @@ def run_job(job: Job, out: str | Path) -> JobResult:
     if summary.exists():
         return JobResult(str(run_dir), "skipped", _final(run_dir), 0.0, note=note)
     if (run_dir / "checkpoint.pt").exists():
-        status, cfg = "resumed", Config(resume=run_dir, progress=False)
+        status, cfg = "resumed", Config.make(resume=run_dir, progress=False)
     elif (run_dir / "config.json").exists():
-        status, cfg = "restarted", dataclasses.replace(job.config(Path(out)), overwrite=True)
+        status, cfg = "restarted", job.config(Path(out)).replace(overwrite=True)
     else:
         # the folder holds at most this runner's train.log: --overwrite writes the run beside it
-        status, cfg = "trained", dataclasses.replace(job.config(Path(out)), overwrite=True)
+        status, cfg = "trained", job.config(Path(out)).replace(overwrite=True)
     run_dir.mkdir(parents=True, exist_ok=True)
     from deeprm.training.run import train
 

@@ -4,7 +4,7 @@
     python -m deeprm.experiments scale --maps rendezvous-25x4 --modes learnt --steps 100000
     python -m deeprm.experiments scale --table-only           # scale.md of what exists
 
-Each map uses ``deeprm.config.PRESETS[name]`` where one exists (every map of the default
+Each map uses ``deeprm.presets.PRESETS[name]`` where one exists (every map of the default
 sweep has one). Otherwise (e.g. ``three-buttons-30``) the budget is scaled to the map:
 steps = 100,000 per 100 cells, episode and evaluation cap 4 x cells (at most 5,000, at
 least 1,000), and epsilon decays over 40% of the steps. ``--steps`` replaces the budget and
@@ -16,12 +16,12 @@ seconds.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 from pathlib import Path
 
-from deeprm.config import PRESETS, Config, task_config
+from deeprm.config import Config
 from deeprm.experiments import report
 from deeprm.experiments.runner import Job, add_common_args, parse_overrides, run_grid
+from deeprm.presets import PRESETS, task_config
 
 MAPS = ["three-buttons", "three-buttons-25", "three-buttons-50", "rendezvous-25x2",
         "rendezvous-25x4", "rendezvous-25x10"]
@@ -41,18 +41,18 @@ def base_config(name: str) -> Config:
         return Config(task=name)
     steps = round(1_000 * cells, -4)
     cap = min(5_000, max(1_000, 4 * cells))
-    return Config(task=name, steps=steps, max_steps=cap, eval_max_steps=cap,
-                  eps_decay=int(0.4 * steps))
+    return Config.make(task=name, steps=steps, max_steps=cap, eval_max_steps=cap,
+                       eps_decay=int(0.4 * steps))
 
 
 def scale_overrides(name: str, steps: int | None = None) -> dict:
     """Config fields of ``name``'s base config that differ from the defaults."""
     cfg, default = base_config(name), Config()
     if steps is not None:
-        cfg = dataclasses.replace(cfg, steps=steps,
-                                  eps_decay=max(1, round(cfg.eps_decay * steps / cfg.steps)))
-    return {f.name: getattr(cfg, f.name) for f in dataclasses.fields(Config)
-            if f.name not in RUN_FIELDS and getattr(cfg, f.name) != getattr(default, f.name)}
+        cfg = cfg.replace(steps=steps, eps_decay=max(
+            1, round(cfg.learner.eps_decay * steps / cfg.run.steps)))
+    mine, defaults = cfg.flat(), default.flat()
+    return {k: v for k, v in mine.items() if k not in RUN_FIELDS and v != defaults[k]}
 
 
 def scale_jobs(maps: list[str], modes: list[str], seeds: list[int], steps: int | None = None,
@@ -90,11 +90,9 @@ def scale_table(out: Path, maps: list[str], modes: list[str], seeds: list[int]) 
 
 
 def _budget(dirs: list[Path]) -> int | None:
-    import json
-
     for d in dirs:
         if (d / "config.json").exists():
-            return json.loads((d / "config.json").read_text())["steps"]
+            return Config.load(d / "config.json").run.steps
     return None
 
 

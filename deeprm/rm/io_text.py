@@ -28,15 +28,8 @@ _HEADER_RE = re.compile(r"(?P<key>\w+)\s*:(?P<values>.*)\Z")
 
 
 def to_text(rm: RewardMachine) -> str:
-    """The RM in the text format (what ``str(rm)`` gives)."""
-    lines = [
-        f"propositions: {' '.join(rm.propositions)}",
-        f"states: {' '.join(rm.states)}",
-        f"initial: {rm.u0}",
-        f"final: {rm.uA}",
-    ]
-    lines += [str(edge) for edge in rm.edges]
-    return "\n".join(lines) + "\n"
+    """The RM in the text format (what ``str(rm)`` gives: the machine renders itself)."""
+    return str(rm)
 
 
 def from_text(text: str, source: str | None = None) -> RewardMachine:

@@ -249,9 +249,11 @@ class RewardMachine:
 
     # -- display -------------------------------------------------------------------------------
     def __str__(self) -> str:
-        from deeprm.rm.io_text import to_text
-
-        return to_text(self)
+        """The RM in the text format (``deeprm.rm.io_text``): four headers, an edge a line."""
+        lines = [f"propositions: {' '.join(self.propositions)}",
+                 f"states: {' '.join(self.states)}", f"initial: {self.u0}",
+                 f"final: {self.uA}", *(str(edge) for edge in self.edges)]
+        return "\n".join(lines) + "\n"
 
     def __repr__(self) -> str:
         return (

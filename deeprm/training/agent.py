@@ -82,9 +82,9 @@ class AgentRun:
     def __init__(self, cfg: Config, gridmap: GridMap, index: int, rm: RewardMachine, *,
                  learn: bool, device: torch.device, seed: int) -> None:
         self.cfg, self.index, self.learn, self.device = cfg, index, learn, device
-        self.base = IsolatedGridEnv(gridmap, index, batch_size=cfg.n_envs, device=device,
-                                    max_steps=cfg.max_steps, slip=cfg.slip,
-                                    sync_prob=cfg.sync_prob, labelling=cfg.labelling,
+        self.base = IsolatedGridEnv(gridmap, index, batch_size=cfg.env.n_envs, device=device,
+                                    max_steps=cfg.env.max_steps, slip=cfg.env.slip,
+                                    sync_prob=cfg.env.sync_prob, labelling=cfg.env.labelling,
                                     seed=seed)
         self.tracker = RewardMachineTransform(rm)
         self.env = TransformedEnv(self.base, self.tracker)
@@ -103,17 +103,17 @@ class AgentRun:
         self.u = self.tracker.rm_state  # [n_envs] index of each env's RM state
         self._pending = False  # a running trace became a counterexample after a relearn
         self._necessary: frozenset[str] | None = None  # events in every goal trace so far
-        self._candidates = necessary_candidates(cfg.necessary_events, gridmap, index)
+        self._candidates = necessary_candidates(cfg.induction.necessary_events, gridmap, index)
 
     @property
     def epsilon(self) -> float:
         clock = None if self.explore_from is None else self.steps - self.explore_from
-        return epsilon(self.cfg, clock)
+        return epsilon(self.cfg.learner, clock)
 
     # -- one step --------------------------------------------------------------------------
     def step(self) -> float | None:
         """One batched step of every env; returns the learner's loss (None before learning)."""
-        td, b = self.td, self.cfg.n_envs
+        td, b = self.td, self.cfg.env.n_envs
         obs = td["observation"]
         td["action"] = self.q.act(obs, self.u, self.epsilon, self.gen)
         nxt = self.env.step(td)["next"]
@@ -123,7 +123,7 @@ class AgentRun:
         counter = nxt["rm_counterexample"].reshape(b)
         ended = term | trunc | counter
         relabel = self.tracker.with_done(
-            nxt["cf_label"] if self.cfg.teammate_coins else nxt["label"], term)
+            nxt["cf_label"] if self.cfg.learner.teammate_coins else nxt["label"], term)
         batch = TensorDict({"observation": obs, "action": td["action"], "label": relabel,
                             "terminated": term, "done": ended,
                             "next": {"observation": nxt["observation"]}}, batch_size=[b])
@@ -173,9 +173,9 @@ class AgentRun:
         if self._candidates is not None:
             examples = with_necessary_events(examples, self._candidates)
         t0 = time.perf_counter()
-        result = learn_rm(examples, propositions=self.props,
-                          start_states=self.rm.n_states, max_states=self.cfg.max_rm_states,
-                          timeout=self.cfg.induction_timeout)
+        budget = self.cfg.induction
+        result = learn_rm(examples, propositions=self.props, start_states=self.rm.n_states,
+                          max_states=budget.max_rm_states, timeout=budget.induction_timeout)
         seconds = time.perf_counter() - t0
         faults.point("relearn")  # tests: killed between the inducer's answer and its use
         self.stats.inducer_calls += 1
@@ -192,12 +192,12 @@ class AgentRun:
     def set_rm(self, rm: RewardMachine, seconds: float = 0.0) -> None:
         """Switch to ``rm``: reset (or warm-start) Q, recompute running envs' RM states."""
         old = self.rm
-        if self.explore_from is None or self.cfg.eps_restart:
+        if self.explore_from is None or self.cfg.learner.eps_restart:
             self.explore_from = self.steps  # Q starts afresh: so does exploration
         self.tracker.set_rm(rm)  # every running env's state, from its trace
         self.rm, self.trm = rm, self.tracker.tensor_rm
         survivors = None
-        if self.cfg.warm_start:
+        if self.cfg.learner.warm_start:
             survivors = {rm.index(s): old.index(s) for s in rm.states if s in old.states}
         self.q.reset(self.trm, survivors)
         self.stats.history.append(RMEvent(self.steps, rm, seconds, len(self.examples)))

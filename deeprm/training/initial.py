@@ -62,26 +62,26 @@ def no_rm(propositions: tuple[str, ...]) -> RewardMachine:
 
 def _global(cfg: Config, gridmap: GridMap, props: list[tuple[str, ...]],
             trivial: list[RewardMachine]) -> InitialRMs:
-    batch = min(256, cfg.global_episodes)
-    env = TeamGridEnv(gridmap, batch_size=batch, max_steps=cfg.max_steps,
-                      labelling=cfg.labelling, slip=cfg.slip, seed=cfg.seed + 104729)
-    gen = torch.Generator().manual_seed(cfg.seed)
+    batch = min(256, cfg.induction.global_episodes)
+    env = TeamGridEnv(gridmap, batch_size=batch, max_steps=cfg.env.max_steps,
+                      labelling=cfg.env.labelling, slip=cfg.env.slip, seed=cfg.run.seed + 104729)
+    gen = torch.Generator().manual_seed(cfg.run.seed)
 
     def policy(td: TensorDictBase) -> torch.Tensor:
         return torch.randint(0, N_ACTIONS, (batch, gridmap.n_agents), generator=gen)
 
-    traces = run_episodes(env, cfg.global_episodes, policy, ("agents", "action"))
-    info = {"team_episodes": cfg.global_episodes, "team_goal_traces": len(traces.goal),
+    traces = run_episodes(env, cfg.induction.global_episodes, policy, ("agents", "action"))
+    info = {"team_episodes": cfg.induction.global_episodes, "team_goal_traces": len(traces.goal),
             "team_traces": len(traces)}
     if not traces.goal:
-        note = (f"--rm global: no team goal trace in {cfg.global_episodes} random team "
+        note = (f"--rm global: no team goal trace in {cfg.induction.global_episodes} random team "
                 f"episodes, so no global RM can be learnt; the agents keep trivial RMs "
                 f"(never rewarded)")
         return InitialRMs(trivial, notes=[note], info=info)
     print(f"--rm global: learning one RM over {len(traces.propositions)} team propositions "
           f"from {len(traces.goal)} goal and {len(traces.incomplete)} incomplete team traces",
           flush=True)
-    result = Inducer(traces.propositions, timeout=cfg.induction_timeout,
+    result = Inducer(traces.propositions, timeout=cfg.induction.induction_timeout,
                      max_states=64).learn(traces, on_count=_settled)
     info |= {"inducer_seconds": result.seconds, "inducer_status": result.status}
     g = result.rm

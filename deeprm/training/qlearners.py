@@ -23,7 +23,7 @@ from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.objectives import HardUpdate, SoftUpdate
 
-from deeprm.config import Config
+from deeprm.config import Config, LearnerConfig
 from deeprm.envs.grid import N_ACTIONS
 from deeprm.modules.qnet import make_qnet, transfer
 from deeprm.modules.qrm import QRMLoss, qrm_targets
@@ -53,7 +53,7 @@ class QLearner(Protocol):
     def load_state_dict(self, state: dict) -> None: ...
 
 
-def epsilon(cfg: Config, step: int | None) -> float:
+def epsilon(cfg: LearnerConfig, step: int | None) -> float:
     """Linear decay from ``eps_start`` to ``eps_end`` over ``eps_decay`` transitions;
     ``step=None`` (no goal trace seen yet by a learning agent): ``eps_start``."""
     if step is None:
@@ -65,7 +65,7 @@ def epsilon(cfg: Config, step: int | None) -> float:
 class DeepQ:
     """DQN with one head per RM state; ``observe`` = store + one gradient step."""
 
-    def __init__(self, cfg: Config, height: int, width: int, rm: TensorRM,
+    def __init__(self, cfg: LearnerConfig, height: int, width: int, rm: TensorRM,
                  device: torch.device) -> None:
         self.cfg, self.hw, self.device = cfg, (height, width), device
         self.replay = TensorDictReplayBuffer(
@@ -179,7 +179,7 @@ class DeepQ:
 class TabularQ:
     """Exact Q-table over (cell, u, a): the original's tabular decentralised QRM."""
 
-    def __init__(self, cfg: Config, height: int, width: int, rm: TensorRM,
+    def __init__(self, cfg: LearnerConfig, height: int, width: int, rm: TensorRM,
                  device: torch.device) -> None:
         self.cfg, self.hw, self.device = cfg, (height, width), device
         self.reset(rm)
@@ -228,5 +228,6 @@ class TabularQ:
 
 def make_qlearner(cfg: Config, height: int, width: int, rm: TensorRM,
                   device: torch.device) -> QLearner:
+    """``cfg.agent``'s Q-learner, configured by its own section, ``cfg.learner``."""
     cls = DeepQ if cfg.agent == "deep" else TabularQ
-    return cls(cfg, height, width, rm, device)
+    return cls(cfg.learner, height, width, rm, device)

@@ -8,7 +8,6 @@ team is evaluated acting together, a metrics row is written, new RMs are saved, 
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import os
@@ -35,7 +34,7 @@ from deeprm.training.initial import initial_rms
 class Run:
     def __init__(self, cfg: Config, run_dir: Path) -> None:
         self.cfg, self.dir = cfg, run_dir
-        self.device = torch.device(cfg.device)
+        self.device = torch.device(cfg.run.device)
         self.map = get_map(cfg.task)
         init = initial_rms(cfg, self.map)
         self.notes, self.global_info = init.notes, init.info
@@ -43,7 +42,7 @@ class Run:
             rundir.write_rm(run_dir / "rms" / "global", "global", init.global_rm)
         self.agents = [
             AgentRun(cfg, self.map, i, rm, learn=init.learn, device=self.device,
-                     seed=cfg.seed * 1000 + i)
+                     seed=cfg.run.seed * 1000 + i)
             for i, rm in enumerate(init.rms)]
         self.evals, self.written = 0, [0] * len(self.agents)
         self.losses: list[float] = []
@@ -64,8 +63,8 @@ class Run:
         cfg = self.cfg
         self.last = res = evaluate_team(
             self.map, [a.q for a in self.agents], [a.trm for a in self.agents],
-            episodes=cfg.eval_episodes, max_steps=cfg.eval_max_steps,
-            seed=cfg.seed * 7_777 + self.evals, labelling=cfg.labelling, slip=cfg.slip,
+            episodes=cfg.evaluation.eval_episodes, max_steps=cfg.evaluation.eval_max_steps,
+            seed=cfg.run.seed * 7_777 + self.evals, labelling=cfg.env.labelling, slip=cfg.env.slip,
             device=self.device, record=True)
         self.evals += 1
         deep = cfg.agent == "deep"
@@ -123,10 +122,10 @@ def train(cfg: Config, prepared: rundir.Prepared | None = None) -> Path:
     ``prepared``: :func:`rundir.prepare`'s answer for ``cfg``, when the caller took it."""
     prepared = prepared or rundir.prepare(cfg)
     cfg, run_dir, resuming = prepared.cfg, prepared.dir, prepared.resuming
-    torch.set_num_threads(cfg.threads)
-    torch.manual_seed(cfg.seed)
-    random.seed(cfg.seed)
-    np.random.seed(cfg.seed)
+    torch.set_num_threads(cfg.run.threads)
+    torch.manual_seed(cfg.run.seed)
+    random.seed(cfg.run.seed)
+    np.random.seed(cfg.run.seed)
     if resuming and not checkpoint.exists(run_dir):
         # killed before its first checkpoint: the same run from the start gives the same files
         print(f"{run_dir} has no checkpoint yet: starting it again from step 0")
@@ -142,15 +141,15 @@ def train(cfg: Config, prepared: rundir.Prepared | None = None) -> Path:
             raise checkpoint.CheckpointError(
                 f"{run_dir / 'config.json'} no longer matches the run's checkpoint "
                 f"({', '.join(changed)}); restore it, or start again with --overwrite")
-        if state["step"] > cfg.steps:
-            raise ValueError(f"--steps {cfg.steps}: {run_dir} is already at step "
+        if state["step"] > cfg.run.steps:
+            raise ValueError(f"--steps {cfg.run.steps}: {run_dir} is already at step "
                              f"{state['step']}")
         run.load_state_dict(state)
         rundir.truncate_jsonl(metrics, state["step"])
         rundir.truncate_jsonl(timing, state["step"])
         print(f"resuming {run_dir} at step {state['step']}")
     # a resumed run records to a new file, starting with the RMs in force at the checkpoint
-    run.recorder = rec = Recorder(run_dir, cfg.rerun, name=f"recording-resumed-{run.step}.rrd"
+    run.recorder = rec = Recorder(run_dir, cfg.run.rerun, name=f"recording-resumed-{run.step}.rrd"
                                   if resuming else "recording.rrd")
     for i, a in enumerate(run.agents if resuming else []):
         if run.written[i]:
@@ -162,15 +161,15 @@ def train(cfg: Config, prepared: rundir.Prepared | None = None) -> Path:
         rundir.write_atomic(run_dir / "global.json", json.dumps(run.global_info, indent=2))
     t0, last_ckpt = time.perf_counter(), -math.inf  # the first evaluation checkpoints
     start = run.step
-    bar = tqdm(total=cfg.steps, initial=start, unit="step", disable=not cfg.progress,
+    bar = tqdm(total=cfg.run.steps, initial=start, unit="step", disable=not cfg.run.progress,
                file=sys.stdout, dynamic_ncols=True, mininterval=1.0)
-    next_eval = (run.step // cfg.eval_every + 1) * cfg.eval_every
-    while run.step < cfg.steps:
+    next_eval = (run.step // cfg.evaluation.eval_every + 1) * cfg.evaluation.eval_every
+    while run.step < cfg.run.steps:
         before = run.step
         run.iterate()
         bar.update(run.step - before)
-        if run.step >= next_eval or run.step >= cfg.steps:
-            next_eval += cfg.eval_every
+        if run.step >= next_eval or run.step >= cfg.run.steps:
+            next_eval += cfg.evaluation.eval_every
             row = run.evaluate()
             rundir.append_jsonl(metrics, row)
             rec.log_scalars(row["step"], metric_values(row))
@@ -183,10 +182,10 @@ def train(cfg: Config, prepared: rundir.Prepared | None = None) -> Path:
             bar.set_postfix(success=f"{row['team_success']:.2f}",
                             steps=f"{row['team_steps']:.0f}",
                             rm="/".join(str(n) for n in row["rm_states"]), refresh=False)
-            if time.perf_counter() - last_ckpt >= 60 * cfg.checkpoint_minutes:
+            if time.perf_counter() - last_ckpt >= 60 * cfg.run.checkpoint_minutes:
                 checkpoint.save(run_dir, run.state_dict(), cfg.to_json())
                 last_ckpt = time.perf_counter()
-            if cfg.debug_kill_at and run.step >= cfg.debug_kill_at:
+            if cfg.run.debug_kill_at and run.step >= cfg.run.debug_kill_at:
                 import signal
                 os.kill(os.getpid(), signal.SIGKILL)  # tests: a crash between checkpoints
     bar.close()
@@ -199,10 +198,9 @@ def train(cfg: Config, prepared: rundir.Prepared | None = None) -> Path:
 def _changed(cfg: Config, saved: Config) -> list[str]:
     """The settings (other than those a resume may set) in which ``cfg`` and ``saved``
     differ."""
-    return [f"{f.name}: {getattr(saved, f.name)!r} there, {getattr(cfg, f.name)!r} here"
-            for f in dataclasses.fields(Config)
-            if f.name not in rundir.RESUME_FLAGS and f.name != "out"
-            and getattr(cfg, f.name) != getattr(saved, f.name)]
+    mine, theirs = cfg.flat(), saved.flat()
+    return [f"{k}: {theirs[k]!r} there, {mine[k]!r} here" for k in mine
+            if k not in rundir.RESUME_FLAGS and k != "out" and mine[k] != theirs[k]]
 
 
 def _rss_mb() -> float | None:

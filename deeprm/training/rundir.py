@@ -24,7 +24,6 @@ A folder that is not a run is never cleared: ``--overwrite`` removes only the fi
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import os
 import shutil
 from pathlib import Path
@@ -67,18 +66,18 @@ def prepare(cfg: Config, given: frozenset[str] = frozenset()) -> Prepared:
     :data:`RESUME_FLAGS`). Imports no torch, so bad input fails in a fraction of a second."""
     cfg.validate()
     gridmap = get_map(cfg.task)  # a bad --task fails before anything is written
-    if cfg.resume is not None:
+    if cfg.run.resume is not None:
         return _prepare_resume(cfg, given)
     check_resources(cfg, gridmap.n_agents)
     run_dir = cfg.run_dir()
     if run_dir.exists() and not run_dir.is_dir():
         raise FileExistsError(f"--out {run_dir}: exists and is not a folder")
-    if (run_dir / "config.json").exists() and not cfg.overwrite:
+    if (run_dir / "config.json").exists() and not cfg.run.overwrite:
         raise FileExistsError(f"{run_dir} already holds a run: pass --resume {run_dir} to "
                               f"continue it, --overwrite to replace it, or another --out")
     others = sorted(p.name for p in run_dir.iterdir() if p.name != ".lock") \
         if run_dir.is_dir() else []
-    if others and not cfg.overwrite and not (run_dir / "config.json").exists():
+    if others and not cfg.run.overwrite and not (run_dir / "config.json").exists():
         raise FileExistsError(
             f"--out {run_dir}: the folder exists and is not a run directory (it holds "
             f"{len(others)} file(s), e.g. {others[0]!r}); pass another --out, or --overwrite "
@@ -91,7 +90,7 @@ def prepare(cfg: Config, given: frozenset[str] = frozenset()) -> Prepared:
 
 
 def _prepare_resume(cfg: Config, given: frozenset[str]) -> Prepared:
-    run_dir = Path(cfg.resume)
+    run_dir = Path(cfg.run.resume)
     path = run_dir / "config.json"
     if not path.exists():
         raise FileNotFoundError(f"{path}: not a run directory (no config.json)")
@@ -104,9 +103,9 @@ def _prepare_resume(cfg: Config, given: frozenset[str]) -> Prepared:
     held = lock(run_dir)
     try:
         saved = Config.load(path)
-        resumed = dataclasses.replace(saved, progress=cfg.progress, rerun=cfg.rerun,
-                                      debug_kill_at=cfg.debug_kill_at, resume=cfg.resume,
-                                      **{f: getattr(cfg, f) for f in given & RESUME_FLAGS
+        resumed = saved.replace(progress=cfg.run.progress, rerun=cfg.run.rerun,
+                                      debug_kill_at=cfg.run.debug_kill_at, resume=cfg.run.resume,
+                                      **{f: cfg.flat()[f] for f in given & RESUME_FLAGS
                                          if f not in ("progress", "rerun", "debug_kill_at",
                                                       "resume")})
         try:
@@ -114,8 +113,8 @@ def _prepare_resume(cfg: Config, given: frozenset[str]) -> Prepared:
         except ValueError as e:
             raise ConfigError(f"{path}: {e}") from None
         check_resources(resumed, get_map(resumed.task).n_agents)
-        if resumed.steps != saved.steps:  # --steps extends (or shortens) the run for good
-            write_atomic(path, dataclasses.replace(resumed, resume=saved.resume).to_json())
+        if resumed.run.steps != saved.run.steps:  # --steps extends (or shortens) the run for good
+            write_atomic(path, resumed.replace(resume=saved.run.resume).to_json())
     except BaseException:
         held.close()
         raise
@@ -126,14 +125,14 @@ def check_resources(cfg: Config, n_agents: int) -> None:
     """ConfigError if ``cfg`` asks for more than this machine has: threads beyond its cores,
     or a replay larger than its memory (the replay is allocated whole on the first step)."""
     cores = os.cpu_count() or 1
-    if cfg.threads > cores:
-        raise ConfigError(f"--threads {cfg.threads}: this machine has {cores} core(s)")
+    if cfg.run.threads > cores:
+        raise ConfigError(f"--threads {cfg.run.threads}: this machine has {cores} core(s)")
     if cfg.agent == "deep":
-        need = cfg.buffer_size * n_agents * (BYTES_PER_TRANSITION + 8 * cfg.n_step)
+        need = cfg.learner.buffer_size * n_agents * (BYTES_PER_TRANSITION + 8 * cfg.learner.n_step)
         have = _memory_bytes()
         if have is not None and need > have:
             raise ConfigError(
-                f"--buffer-size {cfg.buffer_size}: {n_agents} agents' replays need about "
+                f"--buffer-size {cfg.learner.buffer_size}: {n_agents} agents' replays need about "
                 f"{need / 2**30:.1f} GiB, this machine has {have / 2**30:.1f} GiB")
 
 
