@@ -83,8 +83,9 @@ def inducer_for(traces: TraceSet, propositions: tuple[str, ...], budget: float,
     come, and the peer's examples are likewise prepared before its clock starts).
     ``options``: more of :class:`Inducer`'s keywords (prover, symmetry, full_solver,
     head_start, suffix_pairs, shared_subtrees, unread_stay, hand_over_at_once)."""
+    # anytime=False: the benchmark times the proof of minimality, not a fallback RM
     inducer = Inducer(propositions, max_states=MAX_STATES, timeout=budget,
-                      optimise=optimise, **options)
+                      optimise=optimise, anytime=False, **options)
     inducer.add(traces)
     return inducer
 

@@ -69,9 +69,10 @@ def main() -> None:
 
     print(f"\n{'case':<32} {'subsets, multi-shot':>20} {'all examples':>13}  states")
     for name, ts in cases.items():
-        a, ra = timed(lambda ts=ts: Inducer(ts.observed, timeout=TIMEOUT).learn(ts))
+        a, ra = timed(lambda ts=ts: Inducer(ts.observed, timeout=TIMEOUT,
+                                                    anytime=False).learn(ts))
         b, rb = timed(lambda ts=ts: Inducer(ts.observed, subset=False, incremental=False,
-                                            timeout=TIMEOUT).learn(ts))
+                                            timeout=TIMEOUT, anytime=False).learn(ts))
         states = [r.rm.n_states if r.rm else "-" for r in (ra, rb)]
         print(f"{name:<32} {cell(a, ra):>20} {cell(b, rb):>13}  {states[0]} / {states[1]}",
               flush=True)

@@ -234,7 +234,7 @@ def test_no_helper_without_a_free_core(monkeypatch):
     assert handover_module.core_free(inducer, 3)
     busy = sat.Pending({}, [sys.executable, "-c", "import time; time.sleep(60)"])
     try:
-        inducer._early[4] = busy
+        inducer.search.ahead[4] = busy
         assert not handover_module.core_free(inducer, 3)
     finally:
         busy.close()

@@ -71,10 +71,10 @@ def test_the_rule_does_not_reach_into_the_next_learn_call(log):
     inducer = Inducer(TRUTH.propositions, slice_conflicts=1)
     inducer.add(TRACES)
     assert inducer.learn().status == "ok"
-    assert inducer._settled_at == TRUTH.n_states  # the last count was handed over
+    assert inducer.search.handed_over == TRUTH.n_states  # the last count was handed over
     # the next call starts at the count found; make it look as if the count before it
     # had been handed over in an earlier call: the new call still starts with rounds
-    inducer._settled_at = inducer.n_states - 1
+    inducer.search.handed_over = inducer.n_states - 1
     log["rounds"][:] = []
     more = rm_walk_traces(TRUTH, 50, seed=1)  # new traces, consistent with the truth
     assert inducer.learn(more).status == "ok"

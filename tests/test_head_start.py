@@ -94,7 +94,7 @@ def test_an_unused_head_start_is_killed_and_changes_nothing(events, settled):
     inducer = Inducer(TRUTH.propositions)
     inducer.add(TRACES)
     inducer.n_states = TRUTH.n_states
-    inducer._settled_at = TRUTH.n_states - 1  # as if the count before had been handed over
+    inducer.search.handed_over = TRUTH.n_states - 1  # as if the count before had been handed over
     res = inducer.learn()
     assert events == [("count", 6), ("start", 6)] and not settled  # started, not needed
     assert events.started[0].proc.poll() is not None  # and killed (or finished)
@@ -112,7 +112,7 @@ def test_no_head_start_without_cadical_or_for_multi_event_labels(events):
             (PAIR_TRACES, PAIR.propositions, {}, False)):  # CaDiCaL covers single events
         inducer = Inducer(propositions, **options)
         inducer.add(traces)
-        inducer._settled_at = 2
+        inducer.search.handed_over = 2
         assert inducer._head_start(3) is expected, options or propositions
 
 

@@ -321,3 +321,31 @@ def test_hand_over_to_all_examples_keeps_the_rm_minimal_and_consistent():
     assert handed.rm.n_states == default.rm.n_states == TB_LOCAL[1].n_states
     assert [c.n_states for c in handed.calls] == [c.n_states for c in default.calls]
     assert misfits(handed.rm, ts) == ([], [])
+
+
+@pytest.mark.slow  # a 10 s refutation that runs out of time, on purpose
+def test_anytime_an_rm_not_proven_minimal_then_the_proof_is_tried_again():
+    """rand-10-s1: refuting 9 states takes tens of seconds, more than the 10 s timeout,
+    while CaDiCaL, started ahead on 10 states, has a model: LearnRM returns that RM (it
+    fits every example), marked not proven minimal, and its next call starts at 9 again.
+    Without ``anytime`` the same call has no RM. (A machine fast enough to refute 9
+    states within 10 s learns the 10-state RM proven minimal: also checked.)"""
+    from deeprm.induction.synthetic import random_rm, rm_walk_traces
+
+    truth = random_rm(10, 9, seed=1)
+    traces = rm_walk_traces(truth, 500, seed=1)
+    inducer = Inducer(truth.propositions, timeout=10.0, max_states=12)
+    res = inducer.learn(traces)
+    assert res.status == "ok" and res.rm.n_states == 10 and misfits(res.rm, traces) == ([], [])
+    if res.proven_minimal:  # 9 states refuted within the timeout
+        assert res.unproven is None and [c.sat for c in res.calls][-2:] == [False, True]
+        return
+    assert res.unproven == 9 and [c.sat for c in res.calls][-2:] == [None, True]
+    assert "not proven minimal (9 states ran out of time)" in res.message
+    assert inducer.n_states == 9  # the next call tries to settle 9 states again
+    again = inducer.learn(budget=1.0)
+    assert again.calls[0].n_states == 9
+    strict = Inducer(truth.propositions, timeout=10.0, max_states=12, anytime=False,
+                     head_start=False)
+    none = strict.learn(traces)
+    assert none.status == "timeout" and none.rm is None and none.calls[-1].n_states == 9

@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 
 from deeprm.induction.inducer import Inducer, learn_rm
-from deeprm.induction.options import problems
+from deeprm.induction.options import InducerOptions
 from deeprm.induction.traces import TraceSet
 
 PROPS = ("a", "b")
@@ -46,7 +46,13 @@ def test_every_bad_option_is_named_at_once():
 
 
 def test_the_defaults_and_the_cpu_choices_pass():
-    assert problems({"propositions": PROPS}) == []
+    assert Inducer(PROPS).options == InducerOptions()  # frozen, checked on construction
+    with pytest.raises(ValueError, match="batch must be an integer >= 1, got 0"):
+        InducerOptions(batch=0)
+    with pytest.raises(ValueError, match="timeout must be a positive number"):
+        InducerOptions(timeout=float("nan"))
+    with pytest.raises(ValueError, match="either options= or keyword settings"):
+        Inducer(PROPS, InducerOptions(), batch=2)
     inducer = Inducer(PROPS, head_start=None, cube_helper=None, timeout=1.5)
     assert isinstance(inducer.head_start, bool) and isinstance(inducer.cube_helper, bool)
     assert Inducer(PROPS, head_start=False, cube_helper=True, timeout=2).timeout == 2

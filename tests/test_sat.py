@@ -250,6 +250,15 @@ def _children(pid: int) -> list[int]:
     return out
 
 
+def _cpu_seconds(pid: int) -> float:
+    """CPU seconds (user + system) process ``pid`` has used; inf once it is gone."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return float("inf")
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def _alive(pid: int) -> bool:
     try:
         state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
@@ -273,7 +282,11 @@ def test_solver_subprocesses_die_with_a_killed_parent(tmp_path):
             kids = _children(proc.pid)
             if not kids:
                 continue
-            time.sleep(0.5)  # past its start-up
+            # past its start-up (imports, then the death signal set in its entry point):
+            # a second of CPU, however loaded the machine is
+            start = time.monotonic() + 60
+            while min(map(_cpu_seconds, kids)) < 1.0 and time.monotonic() < start:
+                time.sleep(0.05)
             # stopped, a child cannot die of its next write to the dead parent's pipe (one
             # deep in a hard cube writes nothing for many seconds); SIGKILL still ends it
             for k in sorted(set(kids) | set(_children(proc.pid))):

@@ -5,7 +5,9 @@ for Graphviz) on stdout and, on stderr, each state count tried with its outcome 
 as it is settled, a progress line every ``HEARTBEAT`` seconds while one is at work (for
 CaDiCaL on all examples, its cubes refuted so far), and, with ``--noise``, the example
 traces the RM gives up (up to 5 of each outcome).
-Exit status: 0 learnt, 1 no RM found (timeout or ``--max-states``), 2 bad input.
+Exit status: 0 learnt (also an RM that fits but is not proven minimal, because a smaller
+state count ran out of time: stderr says so), 1 no RM found (timeout or ``--max-states``),
+2 bad input.
 """
 
 from __future__ import annotations

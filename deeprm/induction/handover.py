@@ -58,7 +58,7 @@ def start(inducer: Inducer, n: int) -> Pending:
 def core_free(inducer: Inducer, n: int) -> bool:
     """Whether a core is free for count ``n``'s helper (``induction.cubes``): two or more
     CPUs, and no head start on ``n + 1`` still at work."""
-    ahead = inducer._early.get(n + 1)
+    ahead = inducer.search.ahead.get(n + 1)
     return usable_cpus() > 1 and (ahead is None or ahead.done())
 
 
@@ -66,7 +66,7 @@ def head_start_due(inducer: Inducer, n: int) -> bool:
     """Whether CaDiCaL starts on count ``n`` ahead of its hand-over: where the count
     before was handed over (module docstring)."""
     return (inducer.head_start and inducer.subset and inducer.full_solver == "cadical"
-            and inducer._settled_at == n - 1 and n <= inducer.max_states
+            and inducer.search.handed_over == n - 1 and n <= inducer.max_states
             and single_events(inducer.tree))
 
 
@@ -78,7 +78,7 @@ def settle(inducer: Inducer, n: int, maxpos: int, all_marks: list[int],
     are proven the fewest on all examples, or None where the solver did not minimise
     them, which clingo then does on the subset). ``early``: CaDiCaL already at work on
     this count. While it works, count ``n + 1``'s CaDiCaL starts (kept in
-    ``inducer._early``) where :func:`head_start_due`; once CaDiCaL is past its degree
+    ``inducer.search.ahead``) where :func:`head_start_due`; once CaDiCaL is past its degree
     rungs and a core is free (:func:`core_free`), a helper refutes this count's cubes from
     the other end (``inducer.cube_helper``: ``induction.cubes``), and the count is refuted
     where the two passes meet.
@@ -87,21 +87,22 @@ def settle(inducer: Inducer, n: int, maxpos: int, all_marks: list[int],
     inducer's ``opt_conflicts``): on all examples each bound is a few hundred
     conflicts, where clingo's optimisation on the subset often spent its whole budget
     without a model that fits every trace (docs/decisions.md)."""
-    inducer._settled_at = n
+    search = inducer.search
+    search.handed_over = n
     if inducer.full_solver == "cadical" and single_events(inducer.tree):
         pending = early if early is not None else start(inducer, n)
-        if head_start_due(inducer, n + 1) and n + 1 not in inducer._early:
-            inducer._early[n + 1] = start(inducer, n + 1)
+        if head_start_due(inducer, n + 1) and n + 1 not in search.ahead:
+            search.ahead[n + 1] = start(inducer, n + 1)
         helper: list[Pending] = []  # induction.cubes' backward pass, once a core is free
         refuted = [False]  # the two passes met: every cube is refuted
 
-        inducer._work = {**inducer._work, "cadical": (pending,)}  # Inducer.progress()
+        search.work = {**search.work, "cadical": (pending,)}  # Inducer.progress()
 
         def poll() -> bool:
             if (not helper and inducer.cube_helper and "refuted_below" in pending.progress
                     and core_free(inducer, n)):  # past its degree rungs, and a core is free
                 helper.append(sat_start({**question(inducer, n), "helper": True}))
-                inducer._work = {**inducer._work, "cadical": (pending, helper[0])}
+                search.work = {**search.work, "cadical": (pending, helper[0])}
             refuted[0] = bool(helper) and met(pending.progress, helper[0].progress)
             return refuted[0]
 
@@ -111,10 +112,10 @@ def settle(inducer: Inducer, n: int, maxpos: int, all_marks: list[int],
             pending.close()
             for h in helper:
                 h.close()
-            inducer._work = {k: v for k, v in inducer._work.items() if k != "cadical"}
+            search.work = {k: v for k, v in search.work.items() if k != "cadical"}
         if answer is None:
             if refuted[0]:
-                inducer._helped = n
+                search.refuted_by_cubes = n
                 return False, None, None
             return None, None, None
         if not answer["sat"]:

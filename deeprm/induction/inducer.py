@@ -53,21 +53,25 @@ dominate them, and learn the same RM (``direct=False`` turns this off).
 numbers the states in breadth-first order of the RM, ``"first-use"`` in the order the tree
 nodes first enter them; measured in docs/decisions.md, neither wins everywhere.
 
-Each call has a timeout per state count; on timeout the result says so (``status=
-"timeout"``) and carries no RM, never a wrong one. Solver settings are deterministic: the
-same traces give the same RM.
+Each call has a timeout per state count. When a count n runs out of time, ``anytime``
+(the default) goes on to the next counts, each within the timeout, until one is
+satisfiable: its RM fits every example but is not proven minimal (``proven_minimal=False``,
+``unproven=n``), and the inducer stays at n, so its next call tries to settle n again.
+Without such an RM the result says ``status="timeout"`` and carries no RM, never a wrong
+one. Solver settings are deterministic: the same traces give the same RM (given the same
+timeouts).
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
+from typing import Any
 
-from deeprm.induction import handover, options, rounds
-from deeprm.induction.cubes import CUBE_EVENTS
+from deeprm.induction import handover, rounds
+from deeprm.induction.options import InducerOptions
 from deeprm.induction.pending import Pending
-from deeprm.induction.result import CallStats, InductionResult
-from deeprm.induction.search import DEGREE_RUNGS
+from deeprm.induction.result import CallStats, InductionResult, SearchState
 from deeprm.induction.solver import Prover, Solver
 from deeprm.induction.traces import TraceError, TraceSet, _order, strip_empty
 from deeprm.induction.tree import PrefixTree
@@ -78,78 +82,54 @@ from deeprm.rm import RewardMachine
 class Inducer:
     """Stateful LearnRM for one agent: keeps the examples, state count and solver."""
 
-    def __init__(
-        self,
-        propositions: Sequence[str],
-        *,
-        max_states: int = 16,
-        timeout: float | None = None,
-        noise: int = 0,
-        incremental: bool = True,
-        subset: bool = True,
-        optimise: bool = True,
-        opt_conflicts: int = 20_000,
-        slice_conflicts: int = 20_000,
-        batch: int = 16,
-        configuration: str = "handy",
-        prover: str | None = None,
-        direct: bool = True,
-        symmetry: str = "bfs",
-        full_solver: str = "cadical",
-        head_start: bool | None = None,
-        suffix_pairs: bool = True,
-        shared_subtrees: bool = True,
-        unread_stay: bool = True,
-        degree_rungs: tuple[tuple[int, int], ...] = DEGREE_RUNGS,
-        cube_events: int = CUBE_EVENTS,
-        cube_helper: bool | None = None,
-        hand_over_at_once: bool = True,
-    ) -> None:
-        # every parameter, checked at once (induction.options): one error naming each problem
-        options.check({k: v for k, v in locals().items() if k != "self"})
+    def __init__(self, propositions: Sequence[str], options: InducerOptions | None = None,
+                 **settings: Any) -> None:
+        """``options`` (or the same fields as keywords, ``Inducer(props, timeout=5)``), all
+        checked at once on construction (:class:`~deeprm.induction.options.InducerOptions`)."""
+        if options is not None and settings:
+            raise ValueError("give either options= or keyword settings, not both")
+        self.options = opts = options or InducerOptions(**settings)
         self.propositions = tuple(propositions)
+        if not self.propositions or len(set(self.propositions)) != len(self.propositions):
+            raise ValueError(f"propositions must be distinct and non-empty: {propositions}")
         self._prop = {p: i for i, p in enumerate(self.propositions)}
-        self.max_states, self.timeout, self.noise = max_states, timeout, noise
+        self.max_states, self.timeout, self.noise = opts.max_states, opts.timeout, opts.noise
         # the noise budget is one sum over all examples: one batch, all examples
-        self.incremental = incremental and noise == 0
-        self.subset = subset and noise == 0
-        self.optimise, self.batch, self.configuration = optimise, batch, configuration
+        self.incremental = opts.incremental and opts.noise == 0
+        self.subset = opts.subset and opts.noise == 0
+        self.optimise, self.batch = opts.optimise, opts.batch
+        self.configuration = opts.configuration
         # a second solver thread that may refute a hard state count early (solver.Prover):
         # its clasp configuration, or None for none
-        self.prover = prover if self.subset else None
-        self.opt_conflicts, self.slice_conflicts = opt_conflicts, slice_conflicts
+        self.prover = opts.prover if self.subset else None
+        self.opt_conflicts, self.slice_conflicts = opts.opt_conflicts, opts.slice_conflicts
         # two states are decided in Python where the answer is certain (two_state)
-        self.direct = direct and noise == 0
-        self.symmetry = symmetry
-        self.full_solver = full_solver  # who settles a hard state count (single events)
-        self.suffix_pairs = suffix_pairs  # the CNF's suffix-pair clauses (induction.sat)
+        self.direct = opts.direct and opts.noise == 0
+        self.symmetry = opts.symmetry
+        self.full_solver = opts.full_solver  # who settles a hard state count (single events)
+        self.suffix_pairs = opts.suffix_pairs  # the CNF's suffix-pair clauses (induction.sat)
         # tree nodes with equal subtrees share the CNF's variables (cnf.subtree_classes)
-        self.shared_subtrees = shared_subtrees
+        self.shared_subtrees = opts.shared_subtrees
         # an event no tree node in u reads leaves u where it is (cnf.unread_stays)
-        self.unread_stay = unread_stay
+        self.unread_stay = opts.unread_stay
         # CaDiCaL's search under out-degree bounds first (search.solve_by_degree)
-        self.degree_rungs = tuple(tuple(r) for r in degree_rungs)
-        # CaDiCaL ahead of a hand-over (_head_start); by default where 2+ CPUs are ours
-        self.head_start = handover.usable_cpus() > 1 if head_start is None else head_start
+        self.degree_rungs = opts.degree_rungs
+        # CaDiCaL ahead of a hand-over (handover.start); by default where 2+ CPUs are ours
+        cpus = handover.usable_cpus()
+        self.head_start = cpus > 1 if opts.head_start is None else opts.head_start
         # CaDiCaL's search without a bound in cubes (induction.cubes), and a second CaDiCaL
         # refuting them from the other end where a core is free; by default where 2+ CPUs
-        self.cube_events = cube_events
-        self.cube_helper = (handover.usable_cpus() > 1 if cube_helper is None
-                            else cube_helper) and cube_events > 0
+        self.cube_events = opts.cube_events
+        self.cube_helper = (cpus > 1 if opts.cube_helper is None
+                            else opts.cube_helper) and opts.cube_events > 0
         # a count after one handed over in the same learn() call skips the subset rounds
-        self.hand_over_at_once = hand_over_at_once
+        self.hand_over_at_once = opts.hand_over_at_once
         self.n_states = 2
         self.tree = PrefixTree()
         self._goal: set = set()
         self._incomplete: set = set()
         self._sub: Solver | None = None
-        self._settled_at = 0  # the last state count a solver on all examples settled
-        self._early: dict[int, Pending] = {}  # CaDiCaL started ahead, by state count
-        self._helped = 0  # the last state count refuted with the helper's cubes
-        self._first = 2  # the state count the current learn() call started at
-        # the state count at work (progress()): replaced whole, never changed in place, so
-        # another thread may read it while learn() runs
-        self._work: dict = {}
+        self.search = SearchState()  # what this learn() call knows of its state counts
 
     # -- examples ------------------------------------------------------------------------
     def add(self, traces: TraceSet) -> int:
@@ -183,7 +163,7 @@ class Inducer:
     def _learn_at(self, n: int, until: float | None = None
                   ) -> tuple[CallStats, RewardMachine | None, int]:
         t0 = time.perf_counter()
-        self._work = {"states": n, "since": t0}
+        self.search.work = {"states": n, "since": t0}
         if n == 2 and self.direct:
             decided = two_state(self.tree, self.propositions)
             if decided is not None:
@@ -203,7 +183,7 @@ class Inducer:
         elif not sub.marks:
             sub.ground(all_marks[: self.batch])
         prover: list[Prover] = []  # started when the subset solver first needs help
-        early = self._early.pop(n, None)  # started while count n - 1 was handed over
+        early = self.search.ahead.pop(n, None)  # started while count n - 1 was handed over
         if early is None and self._head_start(n):
             early = handover.start(self, n)
         try:
@@ -229,7 +209,7 @@ class Inducer:
         until = None if budget is None else time.perf_counter() + budget
         if traces is not None:
             self.add(traces)
-        self._first = self.n_states
+        self.search.first = self.n_states
         calls: list[CallStats] = []
         try:
             while True:
@@ -238,17 +218,42 @@ class Inducer:
                 if on_count is not None:
                     on_count(stats)
                 if stats.sat is None:
-                    return InductionResult(None, "timeout", calls, self.tree.n_nodes)
+                    return self._anytime(calls, until, on_count)
                 if stats.sat:
                     return InductionResult(rm, "ok", calls, self.tree.n_nodes, violated)
                 if self.n_states >= self.max_states:
                     return InductionResult(None, "max_states", calls, self.tree.n_nodes)
                 self.n_states += 1
         finally:  # a count started ahead is of no use once the call returns
-            for pending in self._early.values():
+            for pending in self.search.ahead.values():
                 pending.close()
-            self._early.clear()
-            self._work = {}
+            self.search.ahead.clear()
+            self.search.work = {}
+
+    def _anytime(self, calls: list[CallStats], until: float | None,
+                 on_count: Callable[[CallStats], None] | None) -> InductionResult:
+        """After count n ran out of time: with ``anytime``, the next counts in turn (each
+        within ``timeout``; CaDiCaL may have started on n + 1 ahead of time) until one is
+        satisfiable, whose RM fits every example but is not proven minimal, or one runs
+        out of time too (then no RM). ``n_states`` stays n, so the next call tries n
+        again."""
+        n = self.n_states
+        done = InductionResult(None, "timeout", calls, self.tree.n_nodes)
+        if not self.options.anytime:
+            return done
+        for k in range(n + 1, self.max_states + 1):
+            if until is not None and time.perf_counter() >= until:
+                return done
+            stats, rm, violated = self._learn_at(k, until)
+            calls.append(stats)
+            if on_count is not None:
+                on_count(stats)
+            if stats.sat is None:
+                return done
+            if stats.sat:
+                return InductionResult(rm, "ok", calls, self.tree.n_nodes, violated,
+                                       proven_minimal=False, unproven=n)
+        return done
 
     def progress(self) -> dict:
         """Where the current ``learn()`` call is, for progress lines (another thread may
@@ -259,7 +264,7 @@ class Inducer:
         and the cubes' reports (``induction.cubes``): ``"cubes"`` (their number) and
         ``"refuted_below"`` once it walks them, ``"refuted_from"`` once the helper has
         refuted some."""
-        work = self._work
+        work = self.search.work
         if not work:
             return {}
         out = {"states": work["states"], "seconds": time.perf_counter() - work["since"]}

@@ -4,8 +4,12 @@ lines that say so on a terminal (:func:`count_line`, :func:`progress_line`)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from deeprm.rm import RewardMachine
+
+if TYPE_CHECKING:
+    from deeprm.induction.pending import Pending
 
 
 @dataclass(frozen=True)
@@ -29,12 +33,33 @@ class CallStats:
 
 
 @dataclass
+class SearchState:
+    """What a ``learn()`` call knows about its state counts, beyond the examples: the count
+    it started at, the last count a solver on all examples settled (handed over), CaDiCaL
+    searches started ahead on the next count (by count), the last count refuted where
+    CaDiCaL's cubes met its helper's, and the count at work now (for ``progress()``:
+    replaced whole, never changed in place, so another thread may read it)."""
+
+    first: int = 2
+    handed_over: int = 0
+    ahead: dict[int, Pending] = field(default_factory=dict)
+    refuted_by_cubes: int = 0
+    work: dict = field(default_factory=dict)
+
+
+@dataclass
 class InductionResult:
+    """A LearnRM call's outcome. ``proven_minimal`` is False for an anytime answer: an RM
+    with more states that fits every example, found after proving that ``unproven``
+    states cannot work ran out of time (the next call tries that count again)."""
+
     rm: RewardMachine | None
     status: str  # "ok" | "timeout" | "max_states"
     calls: list[CallStats] = field(default_factory=list)
     tree_nodes: int = 0
     violated: int = 0  # example traces given up on (noise mode)
+    proven_minimal: bool = True
+    unproven: int | None = None  # the state count whose proof ran out of time
 
     @property
     def seconds(self) -> float:
@@ -43,6 +68,9 @@ class InductionResult:
     @property
     def message(self) -> str:
         last = self.calls[-1] if self.calls else None
+        if self.status == "ok" and not self.proven_minimal:
+            return (f"learnt an RM with {self.rm.n_states} states in {self.seconds:.2f} s, "
+                    f"not proven minimal ({self.unproven} states ran out of time)")
         if self.status == "ok":
             return f"learnt an RM with {self.rm.n_states} states in {self.seconds:.2f} s"
         if self.status == "timeout" and last is not None:

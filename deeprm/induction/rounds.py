@@ -65,8 +65,8 @@ def search(inducer: Inducer, n: int, t0: float, deadline: float | None, sub: Sol
                 optimising, finished = True, fewest
         stats = dict(rounds=rounds, solver_nodes=len(sub.nodes),
                      tree_nodes=inducer.tree.n_nodes, optimal=finished,
-                     head_start=early is not None and inducer._settled_at == n,
-                     helped=inducer._helped == n)
+                     head_start=early is not None and inducer.search.handed_over == n,
+                     helped=inducer.search.refuted_by_cubes == n)
         if refuted() and not sat:  # the prover proved it: no RM with n states
             stats.update(optimal=True, refuted_by_prover=True)
             return CallStats(n, False, time.perf_counter() - t0, **stats), None, 0
@@ -98,5 +98,5 @@ def hand_over_now(inducer: Inducer, n: int) -> bool:
     Such a count is most likely handed over too, and CaDiCaL's head start on it
     (``handover``) is then used at once; the rule does not depend on timing, so the
     RM learnt is still the same with or without the head start."""
-    return (inducer.hand_over_at_once and inducer.subset and inducer._settled_at == n - 1
-            and n - 1 >= inducer._first)
+    return (inducer.hand_over_at_once and inducer.subset and inducer.search.handed_over == n - 1
+            and n - 1 >= inducer.search.first)

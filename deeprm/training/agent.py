@@ -22,6 +22,7 @@ labels never move an RM (:func:`deeprm.induction.traces.strip_empty`).
 
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass, field
 
@@ -102,6 +103,7 @@ class AgentRun:
         self.td = self.env.reset()
         self.u = self.tracker.rm_state  # [n_envs] index of each env's RM state
         self._pending = False  # a running trace became a counterexample after a relearn
+        self.unproven: int | None = None  # a state count LearnRM could not yet refute
         self._necessary: frozenset[str] | None = None  # events in every goal trace so far
         self._candidates = necessary_candidates(cfg.induction.necessary_events, gridmap, index)
 
@@ -174,7 +176,10 @@ class AgentRun:
             examples = with_necessary_events(examples, self._candidates)
         t0 = time.perf_counter()
         budget = self.cfg.induction
-        result = learn_rm(examples, propositions=self.props, start_states=self.rm.n_states,
+        # an RM not proven minimal (anytime) is used, and the count whose proof ran out of
+        # time is tried again here
+        start = min(self.rm.n_states, self.unproven or self.rm.n_states)
+        result = learn_rm(examples, propositions=self.props, start_states=start,
                           max_states=budget.max_rm_states, timeout=budget.induction_timeout)
         seconds = time.perf_counter() - t0
         faults.point("relearn")  # tests: killed between the inducer's answer and its use
@@ -184,6 +189,9 @@ class AgentRun:
             self.stats.inducer_failures += 1
             print(f"agent {self.index + 1}: {result.message}; keeping the current RM")
             return False
+        self.unproven = result.unproven
+        if not result.proven_minimal:
+            print(f"agent {self.index + 1}: {result.message}; using it", file=sys.stderr)
         if result.rm == self.rm:
             return False
         self.set_rm(result.rm, seconds)
@@ -216,7 +224,7 @@ class AgentRun:
                 "examples": self.examples, "stats": self.stats, "steps": self.steps,
                 "td": self.td.clone(), "tracker": tracked,
                 "env_rng": self.base.rng.get_state(), "gen": self.gen.get_state(),
-                "pending": self._pending,
+                "pending": self._pending, "unproven": self.unproven,
                 "explore_from": self.explore_from}
 
     def load_state_dict(self, state: dict) -> None:
@@ -231,6 +239,7 @@ class AgentRun:
         self.base.rng.set_state(state["env_rng"])
         self.gen.set_state(state["gen"])
         self._pending = state["pending"]
+        self.unproven = state.get("unproven")
         self.explore_from = state["explore_from"]
         self._necessary = (necessary_events(self.examples.goal) & self._candidates
                            if self.examples.goal and self._candidates is not None else None)
