@@ -5,9 +5,9 @@ When a counterexample-guided round on the subset uses up its slice, a solver on 
 examples settles the state count (``inducer.Inducer``). Where every label is one event (the
 label-level walks and random RMs of ``benchmarks/induction.py``), that solver is this one by
 default (``Inducer(full_solver="cadical")``): on the refutations of
-``benchmarks/refute.py`` CaDiCaL was 2.3-3.9x faster than clasp on ``rm.lp``, with fewer
-conflicts, and clasp on this very CNF needed more conflicts still, so the gain is the
-solver's (docs/decisions.md). CaDiCaL is deterministic, so the
+``benchmarks/refute.py`` CaDiCaL was faster than clasp on ``rm.lp``, with fewer conflicts,
+and clasp on this very CNF needed more conflicts still, so the gain is the solver's
+(docs/decisions.md). CaDiCaL is deterministic, so the
 same traces still give the same RM. It runs in a subprocess (``python -m
 deeprm.induction.sat``, JSON on stdin and stdout) because python-sat's CaDiCaL cannot be
 interrupted: the deadline kills the process. :func:`start` returns a :class:`Pending`
@@ -35,9 +35,8 @@ make two edges with different events exclusive), so
   so the run of any RM that fits the examples keeps them, and a node's other ``x`` can be
   dropped (below). The transition clauses reach such a pair only by deciding the
   transitions between, and the examples tell states apart only through their goal
-  traces; with these clauses CaDiCaL alone found a 10-state model (rand-10-s6) it had
-  not found in 150 s, and LearnRM learnt one more RM of 12 in each of the 10- and
-  12-state seed tables (docs/decisions.md);
+  traces; with these clauses CaDiCaL finds models it did not find without them
+  (docs/decisions.md);
 * unless ``"unread_stay": false``, an event that no tree node in ``u`` reads leaves ``u``
   where it is (``induction.cnf.unread_stays``): the examples never see such a
   transition, and left free it lets one run of the tree be numbered in several ways;
@@ -51,8 +50,8 @@ A node needs *at least* one state, not exactly one: the implications along the t
 force every node's true state (the run of the RM that ``d`` defines) from the root down, so
 a node's other ``x`` can only add constraints, and any model's ``d`` is an RM that fits the
 examples. Without the at-most-one (a sequential counter per node) the CNF has about half
-the variables, and CaDiCaL's two hard refutations measured came 1.8x and 2.3x faster
-(docs/decisions.md); ``"node_states": "exactly-one"`` in the problem gives
+the variables, and CaDiCaL's hard refutations came faster (docs/decisions.md);
+``"node_states": "exactly-one"`` in the problem gives
 the former CNF. With at least one state a node, the tree nodes with equal subtrees (the
 same events to the same kinds all the way down: ``induction.cnf.subtree_classes``) share
 their ``x``, which then says that some node of the class is in ``u`` (``"shared_subtrees":

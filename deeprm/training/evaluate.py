@@ -15,11 +15,10 @@ from dataclasses import dataclass
 import torch
 from tensordict import TensorDictBase
 
+from deeprm.envs.grid import NONE
 from deeprm.envs.layout import GridMap
 from deeprm.envs.team_env import TeamGridEnv
 from deeprm.rm.tensor import TensorRM, bits_to_label
-
-NONE_ACTION = 4
 
 
 @dataclass
@@ -66,7 +65,7 @@ def evaluate_team(gridmap: GridMap, learners: Sequence, rms: Sequence[TensorRM],
         obs = td["agents", "observation"]
         actions = torch.stack([learners[i].greedy(obs[:, i], u[:, i]) for i in range(n)], 1)
         final = torch.stack([u[:, i] == views[i].uA for i in range(n)], 1)
-        actions = torch.where(final, torch.full_like(actions, NONE_ACTION), actions)
+        actions = torch.where(final, torch.full_like(actions, NONE), actions)
         td["agents", "action"] = actions
         nxt = env.step(td)["next"]
         label = nxt["label"]
