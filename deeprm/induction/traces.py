@@ -171,15 +171,20 @@ class TraceTrie(MutableSet):
                     nxt.extend((child, (label, link)) for label, child in down)
             level = nxt
 
+    @staticmethod
+    def _child(node: _Node, label: Label) -> _Node:
+        """``node``'s child on ``label``, made if new."""
+        if node.children is None:
+            node.children = {}
+        child = node.children.get(label)
+        if child is None:
+            child = node.children[label] = _Node()
+        return child
+
     def add(self, trace: Trace) -> None:
         node = self._root
         for label in trace:
-            if node.children is None:
-                node.children = {}
-            child = node.children.get(label)
-            if child is None:
-                child = node.children[label] = _Node()
-            node = child
+            node = self._child(node, label)
         if not node.member:
             node.member = True
             self._len += 1
@@ -194,12 +199,7 @@ class TraceTrie(MutableSet):
                 new += 1
             if t == last:
                 break
-            if node.children is None:
-                node.children = {}
-            child = node.children.get(label)
-            if child is None:
-                child = node.children[label] = _Node()
-            node = child
+            node = self._child(node, label)
         self._len += new
         return new
 
