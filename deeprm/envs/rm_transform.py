@@ -45,11 +45,16 @@ class RewardMachineTransform(Transform):
     def __init__(self, rm: RewardMachine, propositions: Sequence[str] | None = None, *,
                  label_key: str = "label", rm_state_key: str = "rm_state",
                  counterexample_key: str = "rm_counterexample",
-                 env_reward_key: str = "env_reward") -> None:
+                 env_reward_key: str = "env_reward", rewards: bool = True,
+                 terminates: bool = True) -> None:
+        """``rewards=False`` leaves the env's reward as it is and ``terminates=False`` its
+        ``terminated`` and ``done``: the transform then only tracks (as each agent's RM
+        in a team evaluation, where the team env's end is the episode's)."""
         super().__init__(in_keys=[label_key], out_keys=[rm_state_key])
         self.rm = rm
         self.label_key, self.rm_state_key = label_key, rm_state_key
         self.counterexample_key, self.env_reward_key = counterexample_key, env_reward_key
+        self.rewards, self.terminates = rewards, terminates
         self._given = None if propositions is None else tuple(propositions)
         self._trm: TensorRM | None = None
         self._u: torch.Tensor | None = None  # [n] current state index of each env
@@ -159,7 +164,8 @@ class RewardMachineTransform(Transform):
         tensordict_reset.set(self.rm_state_key, self._u.reshape(shape))
         flag = torch.zeros((*shape, 1), dtype=torch.bool, device=device)
         tensordict_reset.set(self.counterexample_key, flag)
-        tensordict_reset.set(self.env_reward_key, flag.to(torch.float32))
+        if self.rewards:
+            tensordict_reset.set(self.env_reward_key, flag.to(torch.float32))
         return tensordict_reset
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase
@@ -172,14 +178,16 @@ class RewardMachineTransform(Transform):
         u_next, reward = trm.step(self._u, label)
         self._append(label)
         final = u_next == trm.uA
-        if next_tensordict.get("reward", None) is not None:
-            next_tensordict.set(self.env_reward_key, next_tensordict.get("reward"))
-        next_tensordict.set("reward", reward.reshape(*shape, 1))
+        if self.rewards:
+            if next_tensordict.get("reward", None) is not None:
+                next_tensordict.set(self.env_reward_key, next_tensordict.get("reward"))
+            next_tensordict.set("reward", reward.reshape(*shape, 1))
         next_tensordict.set(self.rm_state_key, u_next.reshape(shape))
         next_tensordict.set(self.counterexample_key, (final & ~env_done).reshape(*shape, 1))
-        final = final.reshape(*shape, 1)
-        next_tensordict.set("terminated", next_tensordict.get("terminated") | final)
-        next_tensordict.set("done", next_tensordict.get("done") | final)
+        if self.terminates:
+            final = final.reshape(*shape, 1)
+            next_tensordict.set("terminated", next_tensordict.get("terminated") | final)
+            next_tensordict.set("done", next_tensordict.get("done") | final)
         self._u = u_next
         return next_tensordict
 
@@ -189,8 +197,10 @@ class RewardMachineTransform(Transform):
         observation_spec[self.counterexample_key] = Categorical(2, (*shape, 1),
                                                                 dtype=torch.bool,
                                                                 device=device)
-        observation_spec[self.env_reward_key] = Unbounded((*shape, 1), dtype=torch.float32,
-                                                          device=device)
+        if self.rewards:
+            observation_spec[self.env_reward_key] = Unbounded((*shape, 1),
+                                                              dtype=torch.float32,
+                                                              device=device)
         return observation_spec
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:

@@ -14,9 +14,11 @@ from dataclasses import dataclass
 
 import torch
 from tensordict import TensorDictBase
+from torchrl.envs import Compose, TransformedEnv
 
 from deeprm.envs.grid import NONE
 from deeprm.envs.layout import GridMap
+from deeprm.envs.rm_transform import RewardMachineTransform
 from deeprm.envs.team_env import TeamGridEnv
 from deeprm.rm.tensor import TensorRM, bits_to_label
 
@@ -41,21 +43,31 @@ def evaluate_team(gridmap: GridMap, learners: Sequence, rms: Sequence[TensorRM],
     """``learners[i].greedy(obs [B, 2], u [B]) -> actions [B]``; ``rms[i]`` is agent i's RM
     over its local propositions. ``record`` keeps the first episode's positions and RM
     states (for playback)."""
-    env = TeamGridEnv(gridmap, batch_size=episodes, device=device, max_steps=max_steps,
-                      labelling=labelling, slip=slip, seed=seed)
-    team = env.propositions
-    views = [TensorRM(rm.rm, team, device=device) for rm in rms]  # ignores others' props
-    n = env.n_agents
+    base = TeamGridEnv(gridmap, batch_size=episodes, device=device, max_steps=max_steps,
+                       labelling=labelling, slip=slip, seed=seed)
+    team = base.propositions
+    # each agent's RM tracked on the team label (its local labelling: the RM ignores the
+    # others' propositions), without touching the team env's reward or end
+    trackers = [RewardMachineTransform(rm.rm, team, rm_state_key=f"rm_state_{i}",
+                                       counterexample_key=f"rm_counterexample_{i}",
+                                       rewards=False, terminates=False)
+                for i, rm in enumerate(rms)]
+    env = TransformedEnv(base, Compose(*trackers))
+    views = [t.tensor_rm for t in trackers]
+    n = base.n_agents
     td = env.reset()
-    u = torch.stack([torch.full((episodes,), v.u0, dtype=torch.long, device=device)
-                     for v in views], 1)
+
+    def states() -> torch.Tensor:
+        return torch.stack([t.rm_state for t in trackers], 1)  # [episodes, agents]
+
+    u = states()
     done = torch.zeros(episodes, dtype=torch.bool, device=device)
     steps = torch.full((episodes,), max_steps, dtype=torch.long, device=device)
-    positions, states, flags, labels = [], [], [], []
+    positions, rm_states, flags, labels = [], [], [], []
 
     def keep(t: TensorDictBase, lab: list[str]) -> None:
         positions.append(t["agents", "observation"][0].tolist())
-        states.append(u[0].tolist())
+        rm_states.append(u[0].tolist())
         flags.append(t["flags"][0].tolist())
         labels.append(lab)
 
@@ -69,7 +81,7 @@ def evaluate_team(gridmap: GridMap, learners: Sequence, rms: Sequence[TensorRM],
         td["agents", "action"] = actions
         nxt = env.step(td)["next"]
         label = nxt["label"]
-        u = torch.stack([views[i].step(u[:, i], label)[0] for i in range(n)], 1)
+        u = states()
         finished = nxt["terminated"].reshape(-1) & ~done
         steps = torch.where(finished, torch.full_like(steps, t), steps)
         done |= finished
@@ -83,4 +95,5 @@ def evaluate_team(gridmap: GridMap, learners: Sequence, rms: Sequence[TensorRM],
         return EvalResult(float(done.float().mean()), float(steps.float().mean()), succ,
                           steps.tolist())
     return EvalResult(float(done.float().mean()), float(steps.float().mean()), succ,
-                      steps.tolist(), positions, states, flags, labels, tuple(env.flag_names))
+                      steps.tolist(), positions, rm_states, flags, labels,
+                      tuple(base.flag_names))
