@@ -191,3 +191,22 @@ def test_the_no_rm_baseline_is_an_ordinary_rm_over_done(three_buttons):
     td = env.rollout(400, break_when_any_done=False)
     assert td["next", "reward"].sum() > 0
     assert torch.equal(td["next", "reward"], td["next", "env_reward"])
+
+
+def test_tracking_only_leaves_the_envs_reward_and_end(rendezvous2):
+    """``rewards=False, terminates=False`` (as in the team evaluation): the RM is tracked,
+    the env's reward and termination are its own."""
+    rm = loads("propositions: r1\nstates: u0 uA\ninitial: u0\nfinal: uA\nu0 -> uA : r1\n")
+    plain = IsolatedGridEnv(rendezvous2, 0, batch_size=8, seed=2, max_steps=300)
+    env = TransformedEnv(IsolatedGridEnv(rendezvous2, 0, batch_size=8, seed=2, max_steps=300),
+                         RewardMachineTransform(rm, rewards=False, terminates=False))
+    check_env_specs(env)
+    check_env_specs(plain)  # (each check steps its env: the two stay in step)
+    torch.manual_seed(6)
+    td = env.rollout(300, break_when_any_done=False)
+    torch.manual_seed(6)
+    ref = plain.rollout(300, break_when_any_done=False)
+    assert (td["next", "rm_state"] == rm.index("uA")).any()  # uA reached, tracked...
+    for key in ("reward", "terminated", "done"):  # ... and nothing of the env's changed
+        assert torch.equal(td["next", key], ref["next", key])
+    assert "env_reward" not in td["next"]
