@@ -1,8 +1,10 @@
 """The hand-over: a solver on *all* examples settles a state count that the inducer's
 subset rounds could not (``inducer.Inducer``), and CaDiCaL's head start on it.
 
-Where every label is one event, the solver is CaDiCaL on the CNF of ``induction.sat``
-(``full_solver="cadical"``, the default), else clingo on ``rm.lp``.
+The solver is a back-end behind one small protocol (:class:`CountSolver`: ``usable``,
+``decide``): where every label is one event, CaDiCaL on the CNF of ``induction.sat``
+(:class:`CadicalCNF`, ``full_solver="cadical"``, the default), else clingo on ``rm.lp``
+(:class:`ClingoASP`).
 
 A count after a handed-over one is most likely handed over too (within one
 ``learn()`` call it is, at once: ``Inducer(hand_over_at_once=True)``), so its CaDiCaL starts
@@ -18,7 +20,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 from deeprm.induction.cubes import met
 from deeprm.induction.decode import clingo_rm, event_rm
@@ -73,7 +75,9 @@ def head_start_due(inducer: Inducer, n: int) -> bool:
 def settle(inducer: Inducer, n: int, maxpos: int, all_marks: list[int],
            deadline: float | None, stop: Callable[[], bool], early: Pending | None = None
            ) -> tuple[bool | None, RewardMachine | None, bool | None]:
-    """One solver on all examples decides ``n`` states: (satisfiable, or None if the
+    """One back-end on all examples (a :class:`CountSolver` of :data:`BACKENDS`, by
+    ``full_solver``; clingo where CaDiCaL's CNF cannot say it) decides ``n`` states:
+    (satisfiable, or None if the
     deadline or ``stop()`` came first; its RM if satisfiable; whether that RM's edges
     are proven the fewest on all examples, or None where the solver did not minimise
     them, which clingo then does on the subset). ``early``: CaDiCaL already at work on
@@ -87,9 +91,41 @@ def settle(inducer: Inducer, n: int, maxpos: int, all_marks: list[int],
     inducer's ``opt_conflicts``): on all examples each bound is a few hundred
     conflicts, where clingo's optimisation on the subset often spent its whole budget
     without a model that fits every trace (docs/decisions.md)."""
-    search = inducer.search
-    search.handed_over = n
-    if inducer.full_solver == "cadical" and single_events(inducer.tree):
+    inducer.search.handed_over = n
+    backend = BACKENDS[inducer.full_solver]
+    if not backend.usable(inducer):
+        backend = BACKENDS["clingo"]
+    return backend.decide(inducer, n, maxpos, all_marks, deadline, stop, early)
+
+
+Decision = tuple[bool | None, RewardMachine | None, bool | None]
+
+
+class CountSolver(Protocol):
+    """A back-end that decides one state count on all examples (:func:`settle`): whether
+    an RM with ``n`` states fits them (None: the deadline or ``stop()`` came first), that
+    RM, and whether its edges are proven the fewest (None: not minimised here)."""
+
+    def usable(self, inducer: Inducer) -> bool: ...
+
+    def decide(self, inducer: Inducer, n: int, maxpos: int, all_marks: list[int],
+               deadline: float | None, stop: Callable[[], bool],
+               early: Pending | None) -> Decision: ...
+
+
+class CadicalCNF:
+    """CaDiCaL on the CNF of ``induction.sat``, in a subprocess; for single-event traces.
+    Starts count ``n + 1`` ahead (``search.ahead``) and, once a core is free, a helper
+    refuting the cubes from the other end (``induction.cubes``)."""
+
+    def usable(self, inducer: Inducer) -> bool:
+        return single_events(inducer.tree)
+
+    def decide(self, inducer: Inducer, n: int, maxpos: int, all_marks: list[int],
+               deadline: float | None, stop: Callable[[], bool],
+               early: Pending | None) -> Decision:
+        del maxpos, all_marks  # the CNF reads every example from the tree
+        search = inducer.search
         pending = early if early is not None else start(inducer, n)
         if head_start_due(inducer, n + 1) and n + 1 not in search.ahead:
             search.ahead[n + 1] = start(inducer, n + 1)
@@ -122,7 +158,23 @@ def settle(inducer: Inducer, n: int, maxpos: int, all_marks: list[int],
             return False, None, None
         rm = event_rm(answer["transitions"], n, inducer.propositions)
         return True, rm, answer.get("optimal")
-    full = Solver(inducer, n, maxpos=maxpos)
-    full.ground(all_marks)
-    sat, model, _ = full.solve(deadline, False, None, stop)
-    return sat, (clingo_rm(model, n, inducer.propositions)[0] if sat else None), None
+
+
+class ClingoASP:
+    """clingo on ``rm.lp`` with every example grounded; for any traces."""
+
+    def usable(self, inducer: Inducer) -> bool:
+        return True
+
+    def decide(self, inducer: Inducer, n: int, maxpos: int, all_marks: list[int],
+               deadline: float | None, stop: Callable[[], bool],
+               early: Pending | None) -> Decision:
+        del early  # clingo does not start ahead
+        full = Solver(inducer, n, maxpos=maxpos)
+        full.ground(all_marks)
+        sat, model, _ = full.solve(deadline, False, None, stop)
+        return sat, (clingo_rm(model, n, inducer.propositions)[0] if sat else None), None
+
+
+# the hand-over's back-ends, by ``InducerOptions.full_solver``
+BACKENDS: dict[str, CountSolver] = {"cadical": CadicalCNF(), "clingo": ClingoASP()}
