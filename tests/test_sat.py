@@ -306,3 +306,23 @@ def test_solver_subprocesses_die_with_a_killed_parent(tmp_path):
     for k in left:  # not to leave them behind whatever the outcome
         os.kill(k, signal.SIGKILL)
     assert not left, f"solver subprocesses {left} outlived their killed parent by 1 s"
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_both_hand_over_backends_learn_a_minimal_rm_that_fits(seed):
+    """The CountSolver back-ends (handover.BACKENDS): CaDiCaL on the CNF and clingo on
+    rm.lp settle every handed-over count alike, so both learn RMs of the same (minimal)
+    size that fit every example; multi-event labels go to clingo whatever is asked."""
+    handover = handover_module
+    truth = random_rm(5, 5, seed=seed)
+    traces = rm_walk_traces(truth, 300, seed=seed)
+    got = {name: Inducer(truth.propositions, slice_conflicts=1, full_solver=name,
+                         head_start=False, cube_helper=False).learn(traces)
+           for name in handover.BACKENDS}
+    assert {r.status for r in got.values()} == {"ok"}
+    assert len({r.rm.n_states for r in got.values()}) == 1
+    assert all(misfits(r.rm, traces) == ([], []) for r in got.values())
+    inducer = Inducer(("a", "b"), full_solver="cadical")
+    inducer.add(TraceSet.loads('{"outcome": "goal", "labels": [["a", "b"]]}\n'))
+    assert not handover.BACKENDS["cadical"].usable(inducer)
+    assert handover.BACKENDS["clingo"].usable(inducer)
