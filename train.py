@@ -20,22 +20,26 @@ import sys
 import tyro
 
 from deeprm.config import Config
-from deeprm.presets import PRESETS, task_config
+from deeprm.presets import PRESETS, preset_summary, task_config
 
 
 def parse(argv: list[str]) -> Config:
     """Config from the command line: an optional ``--preset NAME`` (else the preset of the
-    ``--task``, if it has one), then tyro flags."""
-    args, base = list(argv), Config()
+    ``--task``, if it has one), then tyro flags, through tyro's
+    ``overridable_config_cli`` (the preset is its subcommand; ``default`` for none)."""
+    args, name = list(argv), "default"
     if "--preset" in args:
         k = args.index("--preset")
         if k + 1 >= len(args) or args[k + 1] not in PRESETS:
             raise SystemExit(f"--preset needs one of: {', '.join(PRESETS)}")
-        base = PRESETS[args[k + 1]]
+        name = args[k + 1]
         del args[k:k + 2]
-    elif (task := _flag(args, "--task")) is not None:
-        base = task_config(task)
-    return tyro.cli(Config, default=base, args=args, description=__doc__)
+    elif (task := _flag(args, "--task")) is not None and task_config(task) in PRESETS.values():
+        name = next(k for k, cfg in PRESETS.items() if cfg == task_config(task))
+    configs = {"default": (__doc__, Config()),
+               **{k: (preset_summary(cfg), cfg) for k, cfg in PRESETS.items()}}
+    return tyro.extras.overridable_config_cli(configs, prog="train.py", args=[name, *args],
+                                              description=__doc__)
 
 
 def _flag(args: list[str], name: str) -> str | None:

@@ -52,3 +52,10 @@ def task_config(task: str, **fields: object) -> Config:
     if base is None or base.task != task:
         base = Config.make(task=task)
     return base.replace(**fields)
+
+
+def preset_summary(cfg: Config) -> str:
+    """What a preset sets beyond the defaults, e.g. ``task=three-buttons,
+    necessary_events=all`` (``train.py``'s subcommand help)."""
+    mine, defaults = cfg.flat(), Config().flat()
+    return ", ".join(f"{k}={v}" for k, v in mine.items() if v != defaults[k])
