@@ -6,11 +6,8 @@ across ``learn()`` calls."""
 
 from __future__ import annotations
 
-import pytest
-
 from deeprm.induction.collect import random_rm, rm_walk_traces
 from deeprm.induction.inducer import Inducer, learn_rm
-from deeprm.induction.solver import Solver
 from deeprm.induction.traces import misfits
 
 TRUTH = random_rm(6, 7, seed=0)
@@ -19,44 +16,32 @@ TRACES = rm_walk_traces(TRUTH, 500, seed=0)  # needs all 6 states (README's rand
 KW = dict(propositions=TRUTH.propositions, slice_conflicts=1)
 
 
-@pytest.fixture
-def log(monkeypatch) -> dict[str, list[int]]:
-    """The state counts of every subset round (``"rounds"``, one entry a round) and of
-    every hand-over (``"settled"``)."""
-    out: dict[str, list[int]] = {"rounds": [], "settled": []}
-    real_solve, real_settle = Solver.solve, Inducer._settle
-
-    def solve(self, *args, **kwargs):
-        out["rounds"].append(self.n)
-        return real_solve(self, *args, **kwargs)
-
-    def settle(self, n, *args):
-        out["settled"].append(n)
-        return real_settle(self, n, *args)
-
-    monkeypatch.setattr(Solver, "solve", solve)
-    monkeypatch.setattr(Inducer, "_settle", settle)
-    return out
+def rounds(result) -> list[int]:
+    """The state count of every subset round of a call, one entry a round."""
+    return [c.n_states for c in result.calls for _ in range(c.subset_rounds)]
 
 
-def test_counts_after_a_hand_over_skip_the_subset_rounds(log):
+def settled(result) -> list[int]:
+    """The state counts a call handed over to a solver on all examples."""
+    return [c.n_states for c in result.calls if c.handed_over]
+
+
+def test_counts_after_a_hand_over_skip_the_subset_rounds():
     late = learn_rm(TRACES, hand_over_at_once=False, **KW)
-    rounds_before, handed_before = list(log["rounds"]), list(log["settled"])
-    log["rounds"][:], log["settled"][:] = [], []
+    rounds_before, handed_before = rounds(late), settled(late)
     res = learn_rm(TRACES, **KW)
     assert res.status == late.status == "ok"
     assert res.rm.n_states == late.rm.n_states == TRUTH.n_states  # still minimal
     assert misfits(res.rm, TRACES) == ([], [])  # goal traces accepted, incomplete rejected
     first = handed_before[0]
-    assert first == log["settled"][0]  # the rounds before the first hand-over are as before
+    assert first == settled(res)[0]  # the rounds before the first hand-over are as before
     # from the first hand-over on, every count is handed over, and none has subset rounds
-    assert log["settled"] == list(range(first, TRUTH.n_states + 1))
-    assert not [n for n in log["rounds"] if n > first]
+    assert settled(res) == list(range(first, TRUTH.n_states + 1))
+    assert not [n for n in rounds(res) if n > first]
     # without the rule the later counts had subset rounds of their own
     assert [n for n in rounds_before if n > first]
     # the counts below it had the same rounds either way
-    assert [n for n in log["rounds"] if n <= first] == \
-        [n for n in rounds_before if n <= first]
+    assert [n for n in rounds(res) if n <= first] == [n for n in rounds_before if n <= first]
 
 
 def test_the_same_rm_with_and_without_the_head_start():
@@ -67,7 +52,7 @@ def test_the_same_rm_with_and_without_the_head_start():
     assert not any(c.head_start for c in late.calls)
 
 
-def test_the_rule_does_not_reach_into_the_next_learn_call(log):
+def test_the_rule_does_not_reach_into_the_next_learn_call():
     inducer = Inducer(TRUTH.propositions, slice_conflicts=1)
     inducer.add(TRACES)
     assert inducer.learn().status == "ok"
@@ -75,7 +60,7 @@ def test_the_rule_does_not_reach_into_the_next_learn_call(log):
     # the next call starts at the count found; make it look as if the count before it
     # had been handed over in an earlier call: the new call still starts with rounds
     inducer.search.handed_over = inducer.n_states - 1
-    log["rounds"][:] = []
     more = rm_walk_traces(TRUTH, 50, seed=1)  # new traces, consistent with the truth
-    assert inducer.learn(more).status == "ok"
-    assert log["rounds"] and log["rounds"][0] == inducer.n_states
+    res = inducer.learn(more)
+    assert res.status == "ok"
+    assert rounds(res) and rounds(res)[0] == inducer.n_states

@@ -26,22 +26,18 @@ PAIR_TRACES = rm_walk_traces(PAIR, 200, p_goal_bias=0.3, seed=0)
 
 @pytest.fixture
 def events(monkeypatch) -> list[tuple[str, int]]:
-    """In order: ``("count", n)`` as LearnRM takes up state count n, ``("start", n)`` as
-    a CaDiCaL subprocess starts on n states, ``("helper", n)`` as its helper does
-    (``induction.cubes``; ``.started``: the handles of all)."""
-    out, real_start, real_learn_at = EventLog(), handover_module.sat_start, Inducer._learn_at
+    """In order: ``("start", n)`` as a CaDiCaL subprocess starts on n states,
+    ``("helper", n)`` as its helper does (``induction.cubes``; ``.started``: the handles of
+    all), and ``("settled", n)`` as LearnRM settles state count n (``learn``'s
+    ``on_count``, through :func:`learn`)."""
+    out, real_start = EventLog(), handover_module.sat_start
 
     def start(problem: dict) -> sat.Pending:
         out.append(("helper" if problem.get("helper") else "start", problem["n"]))
         out.started.append(real_start(problem))
         return out.started[-1]
 
-    def learn_at(self, n: int, *args):
-        out.append(("count", n))
-        return real_learn_at(self, n, *args)
-
     monkeypatch.setattr(handover_module, "sat_start", start)
-    monkeypatch.setattr(Inducer, "_learn_at", learn_at)
     return out
 
 
@@ -53,30 +49,31 @@ class EventLog(list):
         self.started = []
 
 
-@pytest.fixture
-def settled(monkeypatch) -> list[int]:
-    """The state counts handed over to a solver on all examples."""
-    out, real = [], Inducer._settle
-    monkeypatch.setattr(Inducer, "_settle", lambda self, *a: out.append(a[0])
-                        or real(self, *a))
-    return out
+def learn(events: EventLog, inducer: Inducer, traces=None):
+    """``inducer.learn(traces)``, each settled count logged in ``events``."""
+    return inducer.learn(traces, on_count=lambda c: events.append(("settled", c.n_states)))
 
 
-def test_a_head_start_learns_the_same_rm_as_without(events, settled):
+def handed_over(result) -> list[int]:
+    """The state counts a call handed over to a solver on all examples."""
+    return [c.n_states for c in result.calls if c.handed_over]
+
+
+def test_a_head_start_learns_the_same_rm_as_without(events):
     # slice_conflicts=1 hands every count over that the subset does not settle at once
-    kw = dict(propositions=TRUTH.propositions, slice_conflicts=1)
-    late = learn_rm(TRACES, head_start=False, **kw)
-    handed, settled[:] = list(settled), []
+    late = learn(events, Inducer(TRUTH.propositions, slice_conflicts=1, head_start=False),
+                 TRACES)
+    handed = handed_over(late)
     assert [e for e in events if e[0] == "start"] == [("start", n) for n in handed]
     events[:], events.started[:] = [], []
-    early = learn_rm(TRACES, **kw)
-    assert settled == handed and len(handed) >= 2
+    early = learn(events, Inducer(TRUTH.propositions, slice_conflicts=1), TRACES)
+    assert handed_over(early) == handed and len(handed) >= 2
     assert [c.sat for c in early.calls] == [c.sat for c in late.calls]
     assert early.rm == late.rm and early.rm.n_states == TRUTH.n_states
     # each count after a handed-over one started while that one waited on CaDiCaL
     for n in handed:
-        assert events.index(("start", n + 1)) < events.index(("count", n + 1)) \
-            if ("count", n + 1) in events else ("start", n + 1) in events
+        assert ("start", n + 1) in events
+        assert events.index(("start", n + 1)) < events.index(("settled", n))
     # and where it was handed over too, the early answer was the one used
     expected = {n for n in handed if n - 1 in handed}
     assert expected and {c.n_states for c in early.calls if c.head_start} == expected
@@ -84,19 +81,20 @@ def test_a_head_start_learns_the_same_rm_as_without(events, settled):
     assert all(p.proc.poll() is not None for p in events.started)  # none left running
 
 
-def test_an_unused_head_start_is_killed_and_changes_nothing(events, settled):
+def test_an_unused_head_start_is_killed_and_changes_nothing(events):
     alone = Inducer(TRUTH.propositions)
     alone.add(TRACES)
     alone.n_states = TRUTH.n_states
-    expected = alone.learn()
-    assert events == [("count", 6)]  # settled on the subset, no CaDiCaL
+    expected = learn(events, alone)
+    assert events == [("settled", 6)]  # settled on the subset, no CaDiCaL
     events.clear()
     inducer = Inducer(TRUTH.propositions)
     inducer.add(TRACES)
     inducer.n_states = TRUTH.n_states
-    inducer.search.handed_over = TRUTH.n_states - 1  # as if the count before had been handed over
-    res = inducer.learn()
-    assert events == [("count", 6), ("start", 6)] and not settled  # started, not needed
+    inducer.search.handed_over = TRUTH.n_states - 1  # as if the count before was handed over
+    res = learn(events, inducer)
+    assert events == [("start", 6), ("settled", 6)]  # started ahead, not needed
+    assert not handed_over(res)
     assert events.started[0].proc.poll() is not None  # and killed (or finished)
     assert res.status == "ok" and not res.calls[0].head_start
     assert res.rm == expected.rm
@@ -113,7 +111,7 @@ def test_no_head_start_without_cadical_or_for_multi_event_labels(events):
         inducer = Inducer(propositions, **options)
         inducer.add(traces)
         inducer.search.handed_over = 2
-        assert inducer._head_start(3) is expected, options or propositions
+        assert handover_module.head_start_due(inducer, 3) is expected, options or propositions
 
 
 def test_pending_waits_past_a_deadline_until_closed():

@@ -217,12 +217,9 @@ def test_every_count_handed_over_learns_the_minimal_rm(full_solver, monkeypatch)
 
 
 def test_multi_event_traces_are_handed_over_to_clingo(monkeypatch):
-    cnf_calls, settled = spy(monkeypatch, "sat_start"), []
-    real_settle = Inducer._settle
-    monkeypatch.setattr(Inducer, "_settle", lambda self, *a: settled.append(a[0])
-                        or real_settle(self, *a))
+    cnf_calls = spy(monkeypatch, "sat_start")
     handed = learn_rm(PAIR_TRACES, propositions=PAIR.propositions, slice_conflicts=1)
-    assert settled and not cnf_calls  # handed over, to clingo
+    assert any(c.handed_over for c in handed.calls) and not cnf_calls  # to clingo
     assert handed.status == "ok" and handed.rm.n_states == 4
     assert misfits(handed.rm, PAIR_TRACES) == ([], [])
 

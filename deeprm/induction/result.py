@@ -17,7 +17,8 @@ class CallStats:
     """The work at one state count: outcome (None: timed out), seconds, solver rounds,
     the examples (tree nodes) the solver saw out of all, whether the optimum was proven,
     whether the prover (``solver.Prover``) was first to prove it unsatisfiable, whether
-    it was decided without a solver (``two_state``)."""
+    it was decided without a solver (``two_state``), whether it was handed over to a
+    solver on all examples, and how many of its rounds solved on the subset."""
 
     n_states: int
     sat: bool | None
@@ -30,6 +31,8 @@ class CallStats:
     direct: bool = False  # decided without clingo (two states: induction.two_state)
     head_start: bool = False  # the hand-over's CaDiCaL ran beside the subset rounds
     helped: bool = False  # refuted where CaDiCaL's cubes met its helper's (induction.cubes)
+    handed_over: bool = False  # settled (or tried) by a solver on all examples (handover)
+    subset_rounds: int = 0  # clingo solves on the subset of the examples
 
 
 @dataclass

@@ -34,6 +34,7 @@ def search(inducer: Inducer, n: int, t0: float, deadline: float | None, sub: Sol
     # trace, optimise on the subset and check the optimum again. From the first
     # slice on, the prover (``solver.Prover``) may end the count as UNSAT early.
     rounds, optimising, batch = 0, inducer.noise > 0, inducer.batch
+    subset_rounds, handed_over = 0, False
     slice_ = inducer.slice_conflicts if inducer.subset else None
     fitting: RewardMachine | None = None  # the first model that fits every trace
 
@@ -46,6 +47,7 @@ def search(inducer: Inducer, n: int, t0: float, deadline: float | None, sub: Sol
             sat, model, finished, handing_over = None, None, False, True
         else:
             limit = inducer.opt_conflicts if optimising and inducer.optimise else slice_
+            subset_rounds += 1
             sat, model, finished = sub.solve(deadline, optimising and inducer.optimise,
                                              limit, refuted if prover else None)
             handing_over = (sat is None and not optimising and slice_ is not None
@@ -55,6 +57,7 @@ def search(inducer: Inducer, n: int, t0: float, deadline: float | None, sub: Sol
             # the subset solver used up its slice (or the count before was handed
             # over: hand_over_now): a solver on all examples settles the count
             # (unless the deadline or the prover comes first)
+            handed_over = True
             if inducer.prover:
                 prover.append(Prover(inducer, n, sub.maxpos, inducer.prover))
             fsat, rm, fewest = inducer._settle(n, sub.maxpos, all_marks, deadline, refuted,
@@ -66,7 +69,8 @@ def search(inducer: Inducer, n: int, t0: float, deadline: float | None, sub: Sol
         stats = dict(rounds=rounds, solver_nodes=len(sub.nodes),
                      tree_nodes=inducer.tree.n_nodes, optimal=finished,
                      head_start=early is not None and inducer.search.handed_over == n,
-                     helped=inducer.search.refuted_by_cubes == n)
+                     helped=inducer.search.refuted_by_cubes == n,
+                     handed_over=handed_over, subset_rounds=subset_rounds)
         if refuted() and not sat:  # the prover proved it: no RM with n states
             stats.update(optimal=True, refuted_by_prover=True)
             return CallStats(n, False, time.perf_counter() - t0, **stats), None, 0
