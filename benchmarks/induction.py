@@ -13,12 +13,12 @@ Cases (``--cases`` takes names or shell patterns, e.g. ``'rand-*'``):
 
 * ``tb-a1`` .. ``tb-a3``, ``rv-a1``, ``rv-a2``: the local RMs of ThreeButtons and
   Rendezvous (N=2), from random-action episodes in each agent's isolated env
-  (:func:`~deeprm.induction.collect.collect_isolated`);
+  (:func:`~deeprm.envs.collect.collect_isolated`);
 * ``tb-global``, ``rv-global``: the global RMs (8 states each) from team episodes under the
-  noisy sub-goal policy (:func:`~deeprm.induction.collect.collect_team`);
+  noisy sub-goal policy (:func:`~deeprm.envs.collect.collect_team`);
 * ``rand-<n>-s<seed>``: random minimal RMs of n states over 6-10 propositions (``--seeds``
   of them per size, default 2), from 500 label walks each
-  (:func:`~deeprm.induction.collect.random_rm`, ``rm_walk_traces``); a table per size
+  (:func:`~deeprm.envs.collect.random_rm`, ``rm_walk_traces``); a table per size
   follows the cases (how many learnt within the budget, median and largest seconds);
 * ``<task RM>-walk`` (e.g. ``tb-global-walk``): the same ground-truth RMs from label walks
   (``rm_walk_traces``) instead of episodes. The envs gate every event by the task's progress,

@@ -16,8 +16,8 @@ import argparse
 import time
 from collections.abc import Callable
 
+from deeprm.envs.collect import collect_isolated
 from deeprm.envs.named import get_map
-from deeprm.induction.collect import collect_isolated
 from deeprm.induction.inducer import Inducer
 from deeprm.induction.result import InductionResult
 from deeprm.induction.synthetic import rm_walk_traces

@@ -7,8 +7,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from deeprm.envs.collect import collect_isolated, collect_team
 from deeprm.envs.named import get_map
-from deeprm.induction.collect import collect_isolated, collect_team, random_rm, rm_walk_traces
+from deeprm.induction.synthetic import random_rm, rm_walk_traces
 from deeprm.induction.traces import TraceSet
 from deeprm.rm import RewardMachine, task_rms
 

@@ -11,9 +11,9 @@ from pysat.solvers import Solver
 
 from deeprm.induction import cnf, handover, sat
 from deeprm.induction.cnf import encode, pairs_of, subtree_classes
-from deeprm.induction.collect import random_rm, rm_walk_traces
 from deeprm.induction.decode import event_rm
 from deeprm.induction.inducer import Inducer, learn_rm
+from deeprm.induction.synthetic import random_rm, rm_walk_traces
 from deeprm.induction.traces import misfits
 from deeprm.rm import equivalent
 

@@ -1,21 +1,19 @@
-"""Trace collection (deeprm.induction.collect) and synthetic RMs (deeprm.induction.synthetic)."""
+"""Trace collection (deeprm.envs.collect) and synthetic RMs (deeprm.induction.synthetic)."""
 
 import pytest
 import torch
 
-from deeprm.envs.grid import DOWN, NONE, RIGHT, GridTensors
-from deeprm.envs.named import get_map
-from deeprm.envs.team_env import TeamGridEnv
-from deeprm.induction.collect import (
+from deeprm.envs.collect import (
     SubgoalPolicy,
     collect_isolated,
     collect_team,
     distances,
     next_actions,
-    random_rm,
-    rm_walk_traces,
 )
-from deeprm.induction.synthetic import is_minimal
+from deeprm.envs.grid import DOWN, NONE, RIGHT, GridTensors
+from deeprm.envs.named import get_map
+from deeprm.envs.team_env import TeamGridEnv
+from deeprm.induction.synthetic import is_minimal, random_rm, rm_walk_traces
 from deeprm.induction.traces import TraceSet, misfits
 from deeprm.rm import from_event_transitions, is_event_rm, task_rms
 from deeprm.tasks import local_propositions, team_propositions

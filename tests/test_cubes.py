@@ -15,10 +15,10 @@ from pysat.solvers import Solver
 import deeprm.induction.handover as handover_module
 from deeprm.induction import sat
 from deeprm.induction.cnf import encode
-from deeprm.induction.collect import random_rm, rm_walk_traces
 from deeprm.induction.cubes import CubeTree, backward, forward, met
 from deeprm.induction.decode import event_rm
 from deeprm.induction.inducer import Inducer, learn_rm
+from deeprm.induction.synthetic import random_rm, rm_walk_traces
 from deeprm.induction.traces import misfits
 
 TRUTH = random_rm(6, 7, seed=0)

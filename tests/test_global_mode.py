@@ -7,10 +7,10 @@ import re
 
 import torch
 
+from deeprm.envs.collect import run_episodes
 from deeprm.envs.grid import N_ACTIONS
 from deeprm.envs.named import get_map
 from deeprm.envs.team_env import TeamGridEnv
-from deeprm.induction.collect import run_episodes
 from deeprm.induction.traces import misfits
 from deeprm.presets import task_config
 from deeprm.rm import project

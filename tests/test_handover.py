@@ -9,8 +9,8 @@ import pytest
 
 import deeprm.induction.handover as handover_module
 from deeprm.induction import sat
-from deeprm.induction.collect import random_rm, rm_walk_traces
 from deeprm.induction.inducer import Inducer, learn_rm
+from deeprm.induction.synthetic import random_rm, rm_walk_traces
 from deeprm.induction.traces import misfits
 from deeprm.rm import RewardMachine
 from deeprm.rm.machine import Edge

@@ -7,8 +7,8 @@ from dataclasses import replace
 
 import pytest
 
+from deeprm.envs.collect import collect_isolated
 from deeprm.induction.__main__ import main as cli
-from deeprm.induction.collect import collect_isolated
 from deeprm.induction.global_rm import learn_global
 from deeprm.induction.inducer import Inducer, learn_rm
 from deeprm.induction.synthetic import random_rm, rm_walk_traces

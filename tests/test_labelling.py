@@ -8,11 +8,11 @@ import operator
 import pytest
 import torch
 
+from deeprm.envs.collect import SubgoalPolicy
 from deeprm.envs.compiled import CompiledIsolated, FastTeam
 from deeprm.envs.dynamics import LABELLINGS, make_dynamics
 from deeprm.envs.grid import DOWN, LEFT, NONE, RIGHT, UP
 from deeprm.envs.named import get_map
-from deeprm.induction.collect import SubgoalPolicy
 from tests.test_dynamics import events_at, run_script
 
 

@@ -6,12 +6,12 @@ import torch
 from torchrl.envs.utils import check_env_specs
 
 from deeprm.envs.__main__ import main
+from deeprm.envs.collect import SubgoalPolicy, collect_isolated, collect_team, next_actions
 from deeprm.envs.dynamics import LABELLINGS, make_dynamics
 from deeprm.envs.isolated_env import IsolatedGridEnv
 from deeprm.envs.named import get_map
 from deeprm.envs.play import SCRIPTS
 from deeprm.envs.team_env import TeamGridEnv
-from deeprm.induction.collect import SubgoalPolicy, collect_isolated, collect_team, next_actions
 from deeprm.rm import TensorRM, task_rms
 
 

@@ -17,9 +17,9 @@ from pathlib import Path
 import pytest
 import torch
 
+from deeprm.envs.collect import run_episodes
 from deeprm.envs.isolated_env import IsolatedGridEnv
 from deeprm.envs.named import get_map
-from deeprm.induction.collect import run_episodes
 from deeprm.presets import task_config
 from deeprm.rm import equivalent, load
 from deeprm.rm.library import task_rms

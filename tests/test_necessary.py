@@ -4,7 +4,7 @@ from dataclasses import replace
 
 import pytest
 
-from deeprm.induction.collect import collect_isolated
+from deeprm.envs.collect import collect_isolated
 from deeprm.induction.inducer import learn_rm
 from deeprm.induction.necessary import (
     derived_incomplete,

@@ -11,9 +11,9 @@ import time
 import deeprm.induction.__main__ as cli_module
 import deeprm.induction.handover as handover_module
 from deeprm.induction import sat
-from deeprm.induction.collect import random_rm, rm_walk_traces
 from deeprm.induction.inducer import Inducer
 from deeprm.induction.result import CallStats, count_line, progress_line
+from deeprm.induction.synthetic import random_rm, rm_walk_traces
 
 TRUTH = random_rm(6, 7, seed=0)
 TRACES = rm_walk_traces(TRUTH, 500, seed=0)  # needs all 6 states (README's rand-6-s0)

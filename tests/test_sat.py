@@ -16,10 +16,10 @@ import pytest
 
 import deeprm.induction.handover as handover_module
 from deeprm.induction import sat
-from deeprm.induction.collect import random_rm, rm_walk_traces
 from deeprm.induction.decode import event_rm
 from deeprm.induction.inducer import Inducer, learn_rm
 from deeprm.induction.solver import Solver
+from deeprm.induction.synthetic import random_rm, rm_walk_traces
 from deeprm.induction.traces import TraceSet, misfits
 from deeprm.rm import RewardMachine, equivalent
 from deeprm.rm.machine import Edge

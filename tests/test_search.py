@@ -14,10 +14,10 @@ from pysat.solvers import Solver
 import deeprm.induction.solver as solver_module
 from deeprm.induction import sat
 from deeprm.induction.cnf import encode
-from deeprm.induction.collect import random_rm, rm_walk_traces
 from deeprm.induction.decode import event_rm
 from deeprm.induction.handover import question
 from deeprm.induction.inducer import Inducer, learn_rm
+from deeprm.induction.synthetic import random_rm, rm_walk_traces
 from deeprm.induction.traces import misfits
 
 TRUTH = random_rm(7, 8, seed=0)

@@ -5,7 +5,7 @@
 * :func:`rm_walk_traces`: goal and incomplete traces of a given RM, from random walks whose
   labels are sometimes steered along an outgoing edge.
 
-Both are deterministic given their seed. Also available from :mod:`deeprm.induction.collect`.
+Both are deterministic given their seed. Also available from :mod:`deeprm.envs.collect`.
 """
 
 from __future__ import annotations

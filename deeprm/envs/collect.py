@@ -4,8 +4,8 @@
   random actions by default; the traces a local RM is learnt from.
 * :func:`collect_team`: team episodes under a noisy sub-goal policy
   (:class:`SubgoalPolicy`); the traces a *global* RM is learnt from.
-* :func:`rm_walk_traces` and :func:`random_rm` (:mod:`deeprm.induction.synthetic`):
-  label-level traces of a given RM, and random minimal RMs, for induction benchmarks.
+(Label-level traces of a given RM, and random minimal RMs, are
+:mod:`deeprm.induction.synthetic`'s.)
 
 Episodes run batched with auto-reset: every env of the batch plays episodes one after the
 other until exactly ``episodes`` have been started and finished (a finished env starts a new
@@ -35,7 +35,6 @@ from deeprm.envs.grid import N_ACTIONS, NONE, GridTensors
 from deeprm.envs.isolated_env import IsolatedGridEnv
 from deeprm.envs.layout import DOOR_BLOCKS, GridMap
 from deeprm.envs.team_env import TeamGridEnv
-from deeprm.induction.synthetic import random_rm, rm_walk_traces
 from deeprm.induction.traces import Label, TraceSet
 from deeprm.rm import bits_to_label
 
@@ -43,7 +42,7 @@ Policy = Callable[[TensorDictBase], torch.Tensor]
 UNREACHABLE = 1 << 30
 
 __all__ = ["SubgoalPolicy", "collect_isolated", "collect_team", "distances", "next_actions",
-           "random_rm", "rm_walk_traces"]
+           "run_episodes"]
 
 
 @contextmanager
