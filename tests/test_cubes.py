@@ -15,7 +15,7 @@ from pysat.solvers import Solver
 import deeprm.induction.handover as handover_module
 from deeprm.induction import sat
 from deeprm.induction.cnf import encode
-from deeprm.induction.cubes import CubeTree, backward, forward, met
+from deeprm.induction.cubes import CubeTree, backward, forward, passes_meet
 from deeprm.induction.decode import event_rm
 from deeprm.induction.inducer import Inducer, learn_rm
 from deeprm.induction.synthetic import random_rm, rm_walk_traces
@@ -160,20 +160,20 @@ def test_the_walks_find_the_first_and_last_models_and_refute_only_what_has_none(
     assert below == sorted(below) and froms == sorted(froms, reverse=True)
     if not models:
         assert not found and last is None and below[-1] == tree.total and froms[-1] == 0
-        assert met(ahead[-1], behind[-1])
+        assert passes_meet(ahead[-1], behind[-1])
         return
     assert first == models[0] and last == models[-1] and behind[-1] == {"sat_at": last}
     assert below[-1] <= first and (froms or [tree.total])[-1] > last
 
 
 def test_the_passes_meet_where_every_cube_between_them_is_refuted():
-    assert not met(None, None)
-    assert not met({"refuted_below": 5}, None)
-    assert not met({"refuted_below": 5}, {"sat_at": 7})
-    assert not met({"refuted_below": 5}, {"refuted_from": 6})
-    assert met({"refuted_below": 6}, {"refuted_from": 6})
-    assert met(None, {"refuted_from": 0})
-    assert not met(None, {"refuted_from": 1})
+    assert not passes_meet(None, None)
+    assert not passes_meet({"refuted_below": 5}, None)
+    assert not passes_meet({"refuted_below": 5}, {"sat_at": 7})
+    assert not passes_meet({"refuted_below": 5}, {"refuted_from": 6})
+    assert passes_meet({"refuted_below": 6}, {"refuted_from": 6})
+    assert passes_meet(None, {"refuted_from": 0})
+    assert not passes_meet(None, {"refuted_from": 1})
 
 
 def test_learnrm_learns_the_same_rm_with_and_without_the_helper():

@@ -161,7 +161,7 @@ def backward(solver: Solver, tree: CubeTree, progress: Callable[[dict], None] | 
     return at
 
 
-def met(forward_report: dict | None, backward_report: dict | None) -> bool:
+def passes_meet(forward_report: dict | None, backward_report: dict | None) -> bool:
     """Whether the two passes' latest reports (:func:`forward`'s, :func:`backward`'s)
     have refuted every cube between them."""
     if backward_report is None or "refuted_from" not in backward_report:

@@ -22,7 +22,7 @@ import os
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Protocol
 
-from deeprm.induction.cubes import met
+from deeprm.induction.cubes import passes_meet
 from deeprm.induction.decode import clingo_rm, event_rm
 from deeprm.induction.pending import Pending
 from deeprm.induction.sat import event_problem, single_events
@@ -139,7 +139,7 @@ class CadicalCNF:
                     and core_free(inducer, n)):  # past its degree rungs, and a core is free
                 helper.append(sat_start({**question(inducer, n), "helper": True}))
                 search.work = {**search.work, "cadical": (pending, helper[0])}
-            refuted[0] = bool(helper) and met(pending.progress, helper[0].progress)
+            refuted[0] = bool(helper) and passes_meet(pending.progress, helper[0].progress)
             return refuted[0]
 
         try:
