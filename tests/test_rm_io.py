@@ -332,3 +332,18 @@ def test_an_rm_whose_final_state_is_unreachable_is_loaded_with_a_warning(tmp_pat
 def save_a2(folder: Path) -> str:
     save(A2, folder / "a2.json")
     return "a2.json"
+
+
+def test_the_json_note_of_an_anytime_result_round_trips():
+    """``"proven_minimal": false`` (an RM LearnRM could not prove minimal) is the JSON
+    format's one optional key: written by ``to_json(rm, False)``, read back to the same RM,
+    and checked to be a boolean."""
+    from deeprm.rm import RMError, loads, to_json
+    from deeprm.rm.library import task_rms
+
+    rm = task_rms("rendezvous", 2)[1][0]
+    noted = to_json(rm, proven_minimal=False)
+    assert '"proven_minimal": false' in noted and '"proven_minimal"' not in to_json(rm)
+    assert loads(noted, "json") == rm
+    with pytest.raises(RMError, match="proven_minimal.*expected true or false"):
+        loads(noted.replace("false", '"no"'), "json")

@@ -79,8 +79,8 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     if result.violated:
         _given_up(result.rm, traces)
-    print(to_json(result.rm) if args.json else to_dot(result.rm) if args.dot
-          else to_text(result.rm), end="" if args.json or args.dot else "")
+    print(to_json(result.rm, result.proven_minimal) if args.json else to_dot(result.rm)
+          if args.dot else to_text(result.rm), end="" if args.json or args.dot else "")
     return 0
 
 

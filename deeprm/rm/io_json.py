@@ -7,7 +7,10 @@
      "edges": [{"src": "u0", "dst": "u1", "formula": ["by"]},
                {"src": "u3", "dst": "u2", "formula": ["a2lr", "!br"]}]}
 
-All five keys are required and no others are allowed. :func:`to_json` writes one edge a line,
+All five keys are required and no others are allowed, but one optional note: an RM that
+LearnRM found after proving fewer states ran out of time carries ``"proven_minimal": false``
+(``python -m deeprm.induction --json``); it is checked to be a boolean and does not change
+the RM. :func:`to_json` writes one edge a line,
 so that files of large RMs stay readable and diff well.
 """
 
@@ -21,6 +24,7 @@ from deeprm.rm.machine import Edge, RewardMachine
 
 KEYS = ("propositions", "states", "initial", "final", "edges")
 EDGE_KEYS = ("src", "dst", "formula")
+NOTE = "proven_minimal"  # the one optional key (module docstring)
 
 
 def to_dict(rm: RewardMachine) -> dict[str, Any]:
@@ -34,13 +38,15 @@ def to_dict(rm: RewardMachine) -> dict[str, Any]:
     }
 
 
-def to_json(rm: RewardMachine) -> str:
-    """The RM as a JSON document (ends with a newline)."""
+def to_json(rm: RewardMachine, proven_minimal: bool = True) -> str:
+    """The RM as a JSON document (ends with a newline); ``proven_minimal=False`` adds the
+    optional note of an anytime result (module docstring)."""
     data = to_dict(rm)
     head = ",\n".join(f"  {json.dumps(k)}: {json.dumps(data[k])}" for k in KEYS[:-1])
     edges = ",\n".join(f"    {json.dumps(edge)}" for edge in data["edges"])
     body = f'  "edges": [\n{edges}\n  ]' if edges else '  "edges": []'
-    return "{\n" + head + ",\n" + body + "\n}\n"
+    note = "" if proven_minimal else f',\n  "{NOTE}": false'
+    return "{\n" + head + ",\n" + body + note + "\n}\n"
 
 
 def from_json(text: str, source: str | None = None) -> RewardMachine:
@@ -66,6 +72,10 @@ def from_json(text: str, source: str | None = None) -> RewardMachine:
 
 def from_dict(data: Any) -> RewardMachine:
     """Build an RM from the data of a JSON document (see the module docstring)."""
+    if isinstance(data, dict) and NOTE in data:
+        if not isinstance(data[NOTE], bool):
+            raise RMError(f"expected true or false, got {shown(data[NOTE])}", where=NOTE)
+        data = {k: v for k, v in data.items() if k != NOTE}
     _expect_keys(data, KEYS, "")
     props = _strings(data["propositions"], "propositions")
     states = _strings(data["states"], "states")
