@@ -64,6 +64,8 @@ def load(run_dir: Path) -> tuple[dict, str]:
         raw = torch.load(path, weights_only=True, map_location="cpu")
     except Exception as e:  # noqa: BLE001 - torch raises many kinds for a bad file
         reason = str(e).splitlines()[0][:200] if str(e) else type(e).__name__
+        if "Weights only load failed" in str(e):  # never suggest torch's unsafe way round
+            reason = "it holds objects other than tensors and plain data; refused unread"
         raise CheckpointError(f"{path}: not a readable checkpoint ({reason}); "
                               "start the run again with --overwrite") from None
     if not isinstance(raw, dict) or raw.get("format") != FORMAT:
