@@ -57,6 +57,7 @@ class RewardMachineTransform(Transform):
         self.rewards, self.terminates = rewards, terminates
         self._given = None if propositions is None else tuple(propositions)
         self._trm: TensorRM | None = None
+        self._done_bit: int | None = None
         self._u: torch.Tensor | None = None  # [n] current state index of each env
         self._trace = torch.zeros(0, 0, dtype=torch.long)  # [n, capacity] label bitmasks
         self._len = torch.zeros(0, dtype=torch.long)  # [n] labels in each trace
@@ -92,14 +93,19 @@ class RewardMachineTransform(Transform):
                               f"({' '.join(alphabet)})")
             device = self.parent.device if self.parent is not None else None
             self._trm = TensorRM(self.rm, alphabet, device=device or "cpu")
+            # the bit of "done" where the RM reads the env's own end (else None)
+            n = len(self.propositions)
+            self._done_bit = n if len(alphabet) > n else None
         return self._trm
 
     def with_done(self, label: torch.Tensor, done: torch.Tensor) -> torch.Tensor:
         """``label`` with the ``done`` bit set where ``done``, if the RM reads ``done``
         (what the transform steps the RM on; replayed labels need it too)."""
-        if len(self.alphabet) == len(self.propositions):
+        if self._trm is None:
+            self.tensor_rm  # noqa: B018 - builds the tensor RM and its done bit
+        if self._done_bit is None:
             return label
-        return label | (done.reshape(label.shape).long() << len(self.propositions))
+        return label | (done.reshape(label.shape).long() << self._done_bit)
 
     def set_rm(self, rm: RewardMachine) -> None:
         """Switch to ``rm`` and recompute every running env's state from its trace."""
@@ -122,7 +128,7 @@ class RewardMachineTransform(Transform):
     def trace(self, env: int) -> tuple[frozenset[str], ...]:
         """Env ``env``'s trace since its reset (its non-empty labels, as proposition sets)."""
         bits = self._trace[env, : int(self._len[env])].tolist()
-        return tuple(bits_to_label(b, self.alphabet) for b in bits)
+        return tuple(bits_to_label(b, self.tensor_rm.alphabet) for b in bits)
 
     def state(self) -> dict[str, torch.Tensor | None]:
         """The running envs' RM states and traces, for a checkpoint."""
