@@ -19,6 +19,7 @@ with ``double=True`` the greedy next action is picked by the online network (Dou
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import torch
@@ -132,6 +133,10 @@ class QRMLoss(LossModule):
         if loss not in ("smooth_l1", "l2"):
             raise ValueError(f"loss must be smooth_l1 or l2, got {loss!r}")
         self.convert_to_functional(value_network, "value_network", create_target_params=True)
+        # a copy of the network that holds the target parameters themselves (the updaters
+        # write them in place), so a target forward needs no swap of parameters
+        self._target_network = copy.deepcopy(value_network).requires_grad_(False)
+        self.target_value_network_params.to_module(self._target_network)
         self.rm, self.gamma, self.double = rm, float(gamma), bool(double)
         self.loss_kind = loss
         self.advantage = float(advantage)
@@ -142,8 +147,8 @@ class QRMLoss(LossModule):
 
     def target_values(self, obs: torch.Tensor) -> torch.Tensor:
         """Qbar(obs, u, .) ``[B, |U|, |A|]`` from the target parameters."""
-        with torch.no_grad(), self.target_value_network_params.to_module(self.value_network):
-            return self.value_network(obs)
+        with torch.no_grad():
+            return self._target_network(obs)
 
     def forward(self, td: TensorDictBase) -> TensorDict:
         keys = self.tensor_keys

@@ -90,14 +90,13 @@ class DeepQ:
         self.updater = self._updater()
 
     def _updater(self) -> HardUpdate | SoftUpdate:
-        """The target parameters' updater: Polyak averaging with ``tau`` > 0, else a hard
-        copy every ``target_update`` gradient steps (counted over the whole run, relearns
-        included, so a checkpoint's gradient step count restores the clock)."""
+        """The target parameters' updater: Polyak averaging with ``tau`` > 0 (every gradient
+        step), else a hard copy every ``target_update`` gradient steps, counted over the
+        whole run, relearns included (so a checkpoint's gradient step count is the clock)."""
         if self.cfg.tau > 0:
             return SoftUpdate(self.loss, tau=self.cfg.tau)
-        hard = HardUpdate(self.loss, value_network_update_interval=self.cfg.target_update)
-        hard.counter = self.gradient_steps % self.cfg.target_update
-        return hard
+        # stepped only when a copy is due (observe): interval 1 copies on each step() call
+        return HardUpdate(self.loss, value_network_update_interval=1)
 
     @property
     def net(self) -> torch.nn.Module:
@@ -138,7 +137,8 @@ class DeepQ:
         torch.nn.utils.clip_grad_norm_(self.net.parameters(), 10.0)
         self.optim.step()
         self.gradient_steps += 1
-        self.updater.step()
+        if self.cfg.tau > 0 or self.gradient_steps % self.cfg.target_update == 0:
+            self.updater.step()
         return float(loss.detach())
 
     def _nstep(self) -> TensorDict:
