@@ -143,3 +143,23 @@ def test_window_cuts_at_episode_ends_and_survives_a_checkpoint():
 def test_n_step_needs_the_deep_agent():
     with pytest.raises(ValueError, match="--n-step"):
         Config.make(agent="tabular", n_step=3).validate()
+
+
+def test_a_deep_learner_warns_of_nothing():
+    """TorchRL warns when target parameters are read without an updater: DeepQ associates
+    one before any is read, so a run's stderr stays clean."""
+    import warnings
+
+    cfg = Config.make(learning_starts=1, batch_size=4).learner
+    batch = TensorDict({"observation": torch.zeros(4, 2, dtype=torch.long),
+                        "action": torch.zeros(4, dtype=torch.long),
+                        "label": torch.zeros(4, dtype=torch.long),
+                        "terminated": torch.zeros(4, dtype=torch.bool),
+                        "done": torch.zeros(4, dtype=torch.bool),
+                        "next": {"observation": torch.ones(4, 2, dtype=torch.long)}}, [4])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        q = DeepQ(cfg, 5, 5, TensorRM(A2), torch.device("cpu"))
+        assert q.observe(batch, 1) is not None
+        q.reset(TensorRM(A2))
+        q.load_state_dict(q.state_dict())

@@ -136,7 +136,8 @@ class QRMLoss(LossModule):
         # a copy of the network that holds the target parameters themselves (the updaters
         # write them in place), so a target forward needs no swap of parameters
         self._target_network = copy.deepcopy(value_network).requires_grad_(False)
-        self.target_value_network_params.to_module(self._target_network)
+        # (read from _modules: the attribute warns until an updater is associated)
+        self._modules["target_value_network_params"].to_module(self._target_network)
         self.rm, self.gamma, self.double = rm, float(gamma), bool(double)
         self.loss_kind = loss
         self.advantage = float(advantage)
