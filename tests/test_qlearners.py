@@ -74,19 +74,23 @@ def test_epsilon_restarts_on_an_rm_change_only_if_asked(restart):
     assert run.epsilon == pytest.approx(cfg.learner.eps_start if restart else cfg.learner.eps_end)
 
 
+def empty_batch(b: int) -> TensorDict:
+    """``b`` transitions from cell (0, 0) to (1, 1) with the empty label, none ending."""
+    return TensorDict({"observation": torch.zeros(b, 2, dtype=torch.long),
+                       "action": torch.zeros(b, dtype=torch.long),
+                       "label": torch.zeros(b, dtype=torch.long),
+                       "terminated": torch.zeros(b, dtype=torch.bool),
+                       "done": torch.zeros(b, dtype=torch.bool),
+                       "next": {"observation": torch.ones(b, 2, dtype=torch.long)}}, [b])
+
+
 @pytest.mark.parametrize("tau", [0.0, 0.25])
 def test_target_parameters_follow_torchrl_updaters(tau):
     """Hard copies every ``target_update`` gradient steps (clocked over the whole run, so a
     relearn keeps the schedule), or Polyak averaging with ``--tau``."""
-    cfg = Config().replace(learning_starts=1, batch_size=8, target_update=3,
-                              tau=tau)
+    cfg = Config().replace(learning_starts=1, batch_size=8, target_update=3, tau=tau)
     q = DeepQ(cfg.learner, 5, 5, TensorRM(A2), torch.device("cpu"))
-    batch = TensorDict({"observation": torch.zeros(8, 2, dtype=torch.long),
-                        "action": torch.zeros(8, dtype=torch.long),
-                        "label": torch.zeros(8, dtype=torch.long),
-                        "terminated": torch.zeros(8, dtype=torch.bool),
-                        "done": torch.zeros(8, dtype=torch.bool),
-                        "next": {"observation": torch.ones(8, 2, dtype=torch.long)}}, [8])
+    batch = empty_batch(8)
 
     def flat(params) -> torch.Tensor:
         return torch.cat([p.detach().flatten() for p in params.values(True, True)])
@@ -151,12 +155,7 @@ def test_a_deep_learner_warns_of_nothing():
     import warnings
 
     cfg = Config.make(learning_starts=1, batch_size=4).learner
-    batch = TensorDict({"observation": torch.zeros(4, 2, dtype=torch.long),
-                        "action": torch.zeros(4, dtype=torch.long),
-                        "label": torch.zeros(4, dtype=torch.long),
-                        "terminated": torch.zeros(4, dtype=torch.bool),
-                        "done": torch.zeros(4, dtype=torch.bool),
-                        "next": {"observation": torch.ones(4, 2, dtype=torch.long)}}, [4])
+    batch = empty_batch(4)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         q = DeepQ(cfg, 5, 5, TensorRM(A2), torch.device("cpu"))

@@ -103,11 +103,11 @@ def _prepare_resume(cfg: Config, given: frozenset[str]) -> Prepared:
     held = lock(run_dir)
     try:
         saved = Config.load(path)
-        resumed = saved.replace(progress=cfg.run.progress, rerun=cfg.run.rerun,
-                                      debug_kill_at=cfg.run.debug_kill_at, resume=cfg.run.resume,
-                                      **{f: cfg.flat()[f] for f in given & RESUME_FLAGS
-                                         if f not in ("progress", "rerun", "debug_kill_at",
-                                                      "resume")})
+        # progress, recording and the test-only kill switch always come from this command
+        # line; steps, threads and checkpoint_minutes where it names them
+        mine = cfg.flat()
+        taken = {"progress", "rerun", "debug_kill_at", "resume"} | (given & RESUME_FLAGS)
+        resumed = saved.replace(**{f: mine[f] for f in taken})
         try:
             resumed.validate()
         except ValueError as e:
