@@ -71,6 +71,10 @@ class LearnerConfig:
     """Discount factor, in (0, 1)."""
     batch_size: int = 128
     """Replayed transitions per gradient step (each relabelled for every RM state)."""
+    gradient_steps: int = 1
+    """Gradient steps per training iteration (an iteration adds n_envs transitions per
+    agent): the update-to-data ratio is gradient_steps / n_envs. More buys sample
+    efficiency with wall-clock."""
     buffer_size: int = 100_000
     """Replay capacity per agent, in transitions (labels kept, not RM states)."""
     learning_starts: int = 500
@@ -241,7 +245,8 @@ class Config:
         flat = self.flat()
         positive = ("steps", "n_envs", "max_steps", "hidden", "embed", "batch_size",
                     "buffer_size", "target_update", "eval_every", "eval_episodes",
-                    "eval_max_steps", "threads", "max_rm_states", "global_episodes", "n_step")
+                    "eval_max_steps", "threads", "max_rm_states", "global_episodes", "n_step",
+                    "gradient_steps")
         for name in positive:
             if flat[name] < 1:
                 raise ConfigError(f"--{name.replace('_', '-')} must be >= 1, got {flat[name]}")

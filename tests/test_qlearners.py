@@ -13,8 +13,8 @@ from deeprm.envs.named import get_map
 from deeprm.rm import RewardMachine
 from deeprm.rm.library import task_rms
 from deeprm.rm.tensor import TensorRM
-from deeprm.training.agent import AgentRun
 from deeprm.training.qlearners import DeepQ, TabularQ
+from deeprm.training.team import Team
 
 A2 = task_rms("three-buttons", 3)[1][1]  # u0 -by-> u1 -bg-> u2 -a2br-> u3 -br-> uA, back edge
 
@@ -36,42 +36,53 @@ def test_tabular_update_is_alpha_step_for_every_state():
     assert float(tab.q[0, 0, 1]) == 1.0  # other actions untouched
 
 
+def make_team(cfg: Config, learn: bool = True) -> Team:
+    m = get_map("three-buttons")
+    rms = [RewardMachine.trivial(p) for p in (r.propositions for r in task_rms(
+        "three-buttons", 3)[1])]
+    return Team(cfg, m, rms, learn=learn, device=torch.device("cpu"), seed=0)
+
+
 def test_rm_change_rebuilds_heads_and_keeps_replay():
     cfg = Config(task="three-buttons").replace(n_envs=3, learning_starts=10**9)
-    m = get_map("three-buttons")
-    props = A2.propositions
-    run = AgentRun(cfg, m, 1, RewardMachine.trivial(props), learn=True,
-                   device=torch.device("cpu"), seed=0)
+    team = make_team(cfg)
     for _ in range(20):
-        run.step()
-    assert len(run.q.replay) == 60
-    assert run.q.net(torch.zeros(1, 2, dtype=torch.long)).shape == (1, 2, 5)
+        team.step()
+    q = team.learner
+    assert len(q.replay) == 60
+    assert q.net(torch.zeros(3, 1, 2, dtype=torch.long)).shape == (3, 1, 2, 5)
+    props = A2.propositions
     by, bg = 1 << props.index("by"), 1 << props.index("bg")
-    run.tracker.load_state({"u": run.tracker.rm_state.clone(),  # the envs' traces so far
-                            "trace": torch.tensor([[by, 0], [by, bg], [0, 0]]),
-                            "len": torch.tensor([1, 2, 0])})
-    run.set_rm(A2)
-    assert run.q.net(torch.zeros(1, 2, dtype=torch.long)).shape == (1, A2.n_states, 5)
-    assert len(run.q.replay) == 60  # labels, not RM states: still valid
-    assert run.u.tolist() == [A2.index("u1"), A2.index("u2"), A2.index("u0")]
-    assert [ev.rm for ev in run.stats.history] == [RewardMachine.trivial(props), A2]
-    sample = run.q.replay.sample()
-    assert torch.isfinite(run.q.loss(sample)["loss"])
+    state = team.tracker.state()
+    state["trace"] = torch.zeros(3, 3, 2, dtype=torch.long)
+    state["trace"][1] = torch.tensor([[by, 0], [by, bg], [0, 0]])  # agent 2's envs' traces
+    state["len"][1] = torch.tensor([1, 2, 0])
+    team.tracker.load_state(state)
+    team.set_rm(1, A2)
+    # the team's state axis grew to A2's states; agent 2's slice is A2's, others unchanged
+    assert q.net(torch.zeros(3, 1, 2, dtype=torch.long)).shape == (3, 1, A2.n_states, 5)
+    assert q.rm.n_states.tolist() == [2, A2.n_states, 2]
+    assert len(q.replay) == 60  # labels, not RM states: still valid
+    assert team.tracker.u[1].tolist() == [A2.index("u1"), A2.index("u2"), A2.index("u0")]
+    assert [ev.rm for ev in team.agents[1].stats.history] == [
+        RewardMachine.trivial(props), A2]
+    assert torch.isfinite(q.loss(q.replay.sample(8, q.gen))["loss"])
 
 
 @pytest.mark.parametrize("restart", [False, True])
 def test_epsilon_restarts_on_an_rm_change_only_if_asked(restart):
     cfg = Config(task="three-buttons").replace(n_envs=2, learning_starts=10**9,
-                              eps_decay=100, eps_restart=restart)
-    run = AgentRun(cfg, get_map("three-buttons"), 1, RewardMachine.trivial(A2.propositions),
-                   learn=True, device=torch.device("cpu"), seed=0)
-    assert run.epsilon == cfg.learner.eps_start  # no goal trace yet: explore fully
-    run.set_rm(A2)
+                                               eps_decay=100, eps_restart=restart)
+    team = make_team(cfg)
+    agent = team.agents[1]
+    assert agent.epsilon(team.steps) == cfg.learner.eps_start  # no goal trace: explore
+    team.set_rm(1, A2)
     for _ in range(100):
-        run.step()
-    assert run.epsilon == pytest.approx(cfg.learner.eps_end)
-    run.set_rm(RewardMachine.trivial(A2.propositions))
-    assert run.epsilon == pytest.approx(cfg.learner.eps_start if restart else cfg.learner.eps_end)
+        team.step()
+    assert agent.epsilon(team.steps) == pytest.approx(cfg.learner.eps_end)
+    team.set_rm(1, RewardMachine.trivial(A2.propositions))
+    want = cfg.learner.eps_start if restart else cfg.learner.eps_end
+    assert agent.epsilon(team.steps) == pytest.approx(want)
 
 
 def empty_batch(b: int) -> TensorDict:

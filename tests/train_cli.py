@@ -14,8 +14,8 @@ ROOT = Path(__file__).resolve().parents[1]
 SHORT = ["--steps", "1600", "--eval-every", "400", "--eval-episodes", "2",
          "--eval-max-steps", "40", "--learning-starts", "100", "--no-progress"]
 # the flags of the run that tests share (``shared_learnt_run`` in conftest.py; its agent 1
-# relearns its RM at step 1040)
-LEARNT_RUN = ["--task", "rendezvous", "--rm", "learnt", "--seed", "0", *SHORT,
+# relearns its RM at step 408)
+LEARNT_RUN = ["--task", "rendezvous", "--rm", "learnt", "--seed", "7", *SHORT,
               "--eps-start", "0.9"]
 
 

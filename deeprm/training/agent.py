@@ -1,20 +1,18 @@
-"""One agent's part of Algorithm 1 (paper, Sec. 3.2), batched over ``n_envs`` isolated envs.
+"""One agent's part of Algorithm 1 (paper, Sec. 3.2): its examples, its RM and LearnRM.
 
-Per step: act on Q(s, u_t, .), step the envs (wrapped in a
-:class:`~deeprm.envs.rm_transform.RewardMachineTransform`, which extends each env's trace
-with its label and moves the RM state u_{t+1} = delta_u(u_t, L)), and hand the transitions
-to the Q-learner (which relabels them for every RM state). Then, with RM learning on
-(``learn=True``):
+The team's envs, RM tracking and Q-learning are stepped for all agents at once
+(:class:`~deeprm.training.team.Team`); what stays per agent is what is decided per
+episode. When one of agent i's isolated episodes ends, with RM learning on (``learn``):
 
 * goal trace (the env says the sub-task is done): add it and its strict prefixes;
 * counterexample (u_{t+1} = uA but the sub-task is not done): add it as incomplete;
 * timeout (T steps): add it as incomplete.
 
-Each case ends the episode. If the current RM misclassifies a new example (a goal trace it
-does not accept, any counterexample), the RM is relearnt, once per step for all of the
-step's new examples (``LearnRM`` grows the state count from the current one until an RM
-fits). On a change the Q-functions are reset (``InitializeQ``) and every running env's RM
-state is recomputed by traversing its trace under the new RM (``set_rm`` of the transform).
+If the current RM misclassifies a new example (a goal trace it does not accept, any
+counterexample), the RM is relearnt, once per step for all of the step's new examples
+(``LearnRM`` grows the state count from the current one until an RM fits). On a change the
+team resets agent i's Q-function (``InitializeQ``) and recomputes its running envs' RM
+states from their traces.
 
 Traces are kept without their empty labels: every RM edge needs a positive literal, so empty
 labels never move an RM (:func:`deeprm.induction.traces.strip_empty`).
@@ -26,14 +24,8 @@ import sys
 import time
 from dataclasses import dataclass, field
 
-import torch
-from tensordict import TensorDict
-from torchrl.envs import TransformedEnv
-
 from deeprm.config import Config
-from deeprm.envs.isolated_env import IsolatedGridEnv
 from deeprm.envs.layout import GridMap
-from deeprm.envs.rm_transform import RewardMachineTransform
 from deeprm.induction.inducer import learn_rm
 from deeprm.induction.necessary import (
     derived_incomplete,
@@ -45,7 +37,7 @@ from deeprm.induction.traces import TraceSet
 from deeprm.rm import RewardMachine
 from deeprm.tasks import local_propositions, shared_propositions
 from deeprm.training import faults
-from deeprm.training.qlearners import epsilon, make_qlearner
+from deeprm.training.qlearners import epsilon
 
 
 @dataclass
@@ -78,80 +70,42 @@ def necessary_candidates(mode: str, gridmap: GridMap, agent: int) -> frozenset[s
 
 
 class AgentRun:
-    """Agent ``index`` (0-indexed): its isolated envs, traces, examples, RM and Q-learner."""
+    """Agent ``index`` (0-indexed): its examples, RM, statistics and exploration clock."""
 
     def __init__(self, cfg: Config, gridmap: GridMap, index: int, rm: RewardMachine, *,
-                 learn: bool, device: torch.device, seed: int) -> None:
-        self.cfg, self.index, self.learn, self.device = cfg, index, learn, device
-        self.base = IsolatedGridEnv(gridmap, index, batch_size=cfg.env.n_envs, device=device,
-                                    max_steps=cfg.env.max_steps, slip=cfg.env.slip,
-                                    sync_prob=cfg.env.sync_prob, labelling=cfg.env.labelling,
-                                    seed=seed)
-        self.tracker = RewardMachineTransform(rm)
-        self.env = TransformedEnv(self.base, self.tracker)
-        self.props = self.base.propositions
+                 learn: bool, propositions: tuple[str, ...]) -> None:
+        self.cfg, self.index, self.learn = cfg, index, learn
+        self.props = propositions
         self.examples = TraceSet(self.props)
-        self.gen = torch.Generator(device=device).manual_seed(seed + 7919)
-        self.rm, self.trm = rm, self.tracker.tensor_rm
-        g = self.base.grid
-        self.q = make_qlearner(cfg, g.height, g.width, self.trm, device)
+        self.rm = rm
         self.stats = AgentStats(history=[RMEvent(0, rm)])
-        self.steps = 0
         # exploration clock: a learning agent explores fully until its first RM change
         # (its first goal trace: before it, no reward exists to exploit)
         self.explore_from: int | None = None if learn else 0
-        self.td = self.env.reset()
-        self.u = self.tracker.rm_state  # [n_envs] index of each env's RM state
-        self._pending = False  # a running trace became a counterexample after a relearn
+        self.pending = False  # a running trace became a counterexample after a relearn
         self.unproven: int | None = None  # a state count LearnRM could not yet refute
         self._necessary: frozenset[str] | None = None  # events in every goal trace so far
         self._candidates = necessary_candidates(cfg.induction.necessary_events, gridmap, index)
 
-    @property
-    def epsilon(self) -> float:
-        clock = None if self.explore_from is None else self.steps - self.explore_from
+    def epsilon(self, steps: int) -> float:
+        """Exploration after ``steps`` transitions."""
+        clock = None if self.explore_from is None else steps - self.explore_from
         return epsilon(self.cfg.learner, clock)
 
-    # -- one step --------------------------------------------------------------------------
-    def step(self) -> float | None:
-        """One batched step of every env; returns the learner's loss (None before learning)."""
-        td, b = self.td, self.cfg.env.n_envs
-        obs = td["observation"]
-        td["action"] = self.q.act(obs, self.u, self.epsilon, self.gen)
-        nxt = self.env.step(td)["next"]
-        # the env's own end of the sub-task (``terminated`` also holds the RM's uA)
-        term, trunc = nxt["subtask_done"].reshape(b), nxt["truncated"].reshape(b)
-        at_final = nxt["rm_state"] == self.trm.uA
-        counter = nxt["rm_counterexample"].reshape(b)
-        ended = term | trunc | counter
-        relabel = self.tracker.with_done(
-            nxt["cf_label"] if self.cfg.learner.teammate_coins else nxt["label"], term)
-        batch = TensorDict({"observation": obs, "action": td["action"], "label": relabel,
-                            "terminated": term, "done": ended,
-                            "next": {"observation": nxt["observation"]}}, batch_size=[b])
-        self.steps += b
-        loss = self.q.observe(batch, self.steps)
-        relearn = self._pending
-        if ended.any():
-            goal_l, counter_l = term.tolist(), counter.tolist()
-            final_l = at_final.tolist()
-            for env in ended.nonzero()[:, 0].tolist():
-                trace = self.tracker.trace(env)
-                if self.learn:
-                    if goal_l[env]:
-                        if self.examples.add_goal(trace):
-                            relearn |= self._necessary_stale(trace)
-                        relearn |= not final_l[env]
-                    else:
-                        self.examples.add_incomplete(trace)
-                        relearn |= counter_l[env]
-                self.stats.episodes += 1
-                self.stats.goal_episodes += int(goal_l[env])
-            nxt = self.env.reset(nxt.set("_reset", ended[:, None]))  # u0, empty traces
-        self.td, self.u = nxt, self.tracker.rm_state
-        if relearn and self.learn:
-            self.relearn()
-        return loss
+    def end_episode(self, trace: tuple, goal: bool, final: bool, counter: bool) -> bool:
+        """Record an ended episode's ``trace`` (``goal``: the sub-task done; ``final``: the
+        RM is in uA; ``counter``: uA without the sub-task); whether LearnRM must run."""
+        self.stats.episodes += 1
+        self.stats.goal_episodes += int(goal)
+        if not self.learn:
+            return False
+        if not goal:
+            self.examples.add_incomplete(trace)
+            return counter
+        relearn = not final
+        if self.examples.add_goal(trace):
+            relearn |= self._necessary_stale(trace)
+        return relearn
 
     # -- relearning ------------------------------------------------------------------------
     def _necessary_stale(self, trace: tuple) -> bool:
@@ -167,10 +121,11 @@ class AgentRun:
             return True
         return any(self.rm.accepts(t) for t in derived_incomplete([trace], self._necessary))
 
-    def relearn(self) -> bool:
+    def relearn(self) -> tuple[RewardMachine, float] | None:
         """LearnRM on all examples (plus, with ``--necessary-events``, the incomplete traces
-        derived from the goal traces); on a change reset Q and recompute the RM states."""
-        self._pending = False
+        derived from the goal traces): the new RM and the seconds it took, or None when
+        the RM stays (the same RM, or the inducer failed)."""
+        self.pending = False
         examples = self.examples
         if self._candidates is not None:
             examples = with_necessary_events(examples, self._candidates)
@@ -188,57 +143,36 @@ class AgentRun:
         if result.rm is None:
             self.stats.inducer_failures += 1
             print(f"agent {self.index + 1}: {result.message}; keeping the current RM")
-            return False
+            return None
         self.unproven = result.unproven
         if not result.proven_minimal:
             print(f"agent {self.index + 1}: {result.message}; using it", file=sys.stderr)
         if result.rm == self.rm:
-            return False
-        self.set_rm(result.rm, seconds)
-        return True
+            return None
+        return result.rm, seconds
 
-    def set_rm(self, rm: RewardMachine, seconds: float = 0.0) -> None:
-        """Switch to ``rm``: reset (or warm-start) Q, recompute running envs' RM states."""
+    def switch(self, rm: RewardMachine, steps: int, seconds: float = 0.0
+               ) -> dict[int, int] | None:
+        """Adopt ``rm`` after ``steps`` transitions; the states that survive from the old
+        RM, ``{new index: old index}`` (for ``--warm-start``)."""
         old = self.rm
         if self.explore_from is None or self.cfg.learner.eps_restart:
-            self.explore_from = self.steps  # Q starts afresh: so does exploration
-        self.tracker.set_rm(rm)  # every running env's state, from its trace
-        self.rm, self.trm = rm, self.tracker.tensor_rm
-        survivors = None
-        if self.cfg.learner.warm_start:
-            survivors = {rm.index(s): old.index(s) for s in rm.states if s in old.states}
-        self.q.reset(self.trm, survivors)
-        self.stats.history.append(RMEvent(self.steps, rm, seconds, len(self.examples)))
-        stale = self.tracker.rm_state == self.trm.uA  # accepted, the task not done
-        if stale.any():
-            for env in stale.nonzero()[:, 0].tolist():
-                self.examples.add_incomplete(self.tracker.trace(env))
-            self.td = self.env.reset(self.td.set("_reset", stale[:, None]))
-            self._pending = True
-        self.u = self.tracker.rm_state
+            self.explore_from = steps  # Q starts afresh: so does exploration
+        self.rm = rm
+        self.stats.history.append(RMEvent(steps, rm, seconds, len(self.examples)))
+        if not self.cfg.learner.warm_start:
+            return None
+        return {rm.index(s): old.index(s) for s in rm.states if s in old.states}
 
     # -- checkpoints -----------------------------------------------------------------------
     def state_dict(self) -> dict:
-        tracked = {k: v.clone() for k, v in self.tracker.state().items()}
-        return {"q": self.q.state_dict(), "rm": self.rm, "trm_n": self.trm.n_states,
-                "examples": self.examples, "stats": self.stats, "steps": self.steps,
-                "td": self.td.clone(), "tracker": tracked,
-                "env_rng": self.base.rng.get_state(), "gen": self.gen.get_state(),
-                "pending": self._pending, "unproven": self.unproven,
+        return {"rm": self.rm, "examples": self.examples, "stats": self.stats,
+                "pending": self.pending, "unproven": self.unproven,
                 "explore_from": self.explore_from}
 
     def load_state_dict(self, state: dict) -> None:
-        self.rm = state["rm"]
-        self.tracker.set_rm(self.rm)
-        self.tracker.load_state(state["tracker"])
-        self.trm, self.u = self.tracker.tensor_rm, self.tracker.rm_state
-        self.q.reset(self.trm)
-        self.q.load_state_dict(state["q"])
-        self.examples, self.stats, self.steps = state["examples"], state["stats"], state["steps"]
-        self.td = state["td"]
-        self.base.rng.set_state(state["env_rng"])
-        self.gen.set_state(state["gen"])
-        self._pending = state["pending"]
+        self.rm, self.examples, self.stats = state["rm"], state["examples"], state["stats"]
+        self.pending = state["pending"]
         self.unproven = state.get("unproven")
         self.explore_from = state["explore_from"]
         self._necessary = (necessary_events(self.examples.goal) & self._candidates

@@ -14,13 +14,14 @@ from dataclasses import dataclass
 
 import torch
 from tensordict import TensorDictBase
-from torchrl.envs import Compose, TransformedEnv
 
 from deeprm.envs.grid import NONE
 from deeprm.envs.layout import GridMap
-from deeprm.envs.rm_transform import RewardMachineTransform
+from deeprm.envs.rm_transform import DONE
 from deeprm.envs.team_env import TeamGridEnv
+from deeprm.rm.team_tensor import TeamRM
 from deeprm.rm.tensor import TensorRM, bits_to_label
+from deeprm.training.team_learners import TeamLearner
 
 
 @dataclass
@@ -36,31 +37,42 @@ class EvalResult:
     flag_names: tuple[str, ...] = ()
 
 
+class LocalLabels:
+    """Each agent's local label ``[N, B]`` (a bitmask over its RM's alphabet) from the team
+    label ``[B]`` (over the team's propositions): agent i's local labelling function, for
+    all agents in one op. A ``done`` letter that the team env does not label is the team
+    env's own end (the ``--rm none`` RM)."""
+
+    def __init__(self, team: tuple[str, ...], rms: Sequence[TensorRM],
+                 device: torch.device) -> None:
+        k = max(len(r.alphabet) for r in rms)
+        pos = [[team.index(p) if p in team else (len(team) if p == DONE else -1)
+                for p in r.alphabet] + [-1] * (k - len(r.alphabet)) for r in rms]
+        self._pos = torch.tensor(pos, device=device)[:, None, :]  # [N, 1, K]
+        self._done = len(team)
+        self._weights = (1 << torch.arange(k, device=device))
+
+    def __call__(self, label: torch.Tensor, done: torch.Tensor) -> torch.Tensor:
+        full = label | (done.long() << self._done)  # [B]: the done bit after the team's
+        bits = (full[None, :, None] >> self._pos.clamp(min=0)) & 1
+        return ((bits * (self._pos >= 0)) * self._weights).sum(-1)  # [N, B]
+
+
 @torch.no_grad()
-def evaluate_team(gridmap: GridMap, learners: Sequence, rms: Sequence[TensorRM], *,
+def evaluate_team(gridmap: GridMap, learner: TeamLearner, rms: Sequence[TensorRM], *,
                   episodes: int, max_steps: int, seed: int, labelling: str, slip: float,
                   device: torch.device, record: bool = False) -> EvalResult:
-    """``learners[i].greedy(obs [B, 2], u [B]) -> actions [B]``; ``rms[i]`` is agent i's RM
-    over its local propositions. ``record`` keeps the first episode's positions and RM
-    states (for playback)."""
-    base = TeamGridEnv(gridmap, batch_size=episodes, device=device, max_steps=max_steps,
-                       labelling=labelling, slip=slip, seed=seed)
-    team = base.propositions
-    # each agent's RM tracked on the team label (its local labelling: the RM ignores the
-    # others' propositions), without touching the team env's reward or end
-    trackers = [RewardMachineTransform(rm.rm, team, rm_state_key=f"rm_state_{i}",
-                                       counterexample_key=f"rm_counterexample_{i}",
-                                       rewards=False, terminates=False)
-                for i, rm in enumerate(rms)]
-    env = TransformedEnv(base, Compose(*trackers))
-    views = [t.tensor_rm for t in trackers]
-    n = base.n_agents
+    """``learner.greedy(obs [N, B, 2], u [N, B]) -> actions [N, B]`` (the team learner:
+    agent i acts on its own slice); ``rms[i]`` is agent i's RM over its local propositions.
+    ``record`` keeps the first episode's positions and RM states (for playback)."""
+    env = TeamGridEnv(gridmap, batch_size=episodes, device=device, max_steps=max_steps,
+                      labelling=labelling, slip=slip, seed=seed)
+    team = env.propositions
+    # each agent's RM tracked on its local labels, without touching the team env's reward
+    # or end: all agents' RMs as one padded table
+    team_rm, local = TeamRM(rms, device=device), LocalLabels(tuple(team), rms, device)
     td = env.reset()
-
-    def states() -> torch.Tensor:
-        return torch.stack([t.rm_state for t in trackers], 1)  # [episodes, agents]
-
-    u = states()
+    u = team_rm.u0[None, :].expand(episodes, -1).clone()  # [episodes, agents]
     done = torch.zeros(episodes, dtype=torch.bool, device=device)
     steps = torch.full((episodes,), max_steps, dtype=torch.long, device=device)
     positions, rm_states, flags, labels = [], [], [], []
@@ -75,13 +87,13 @@ def evaluate_team(gridmap: GridMap, learners: Sequence, rms: Sequence[TensorRM],
         keep(td, [])
     for t in range(1, max_steps + 1):
         obs = td["agents", "observation"]
-        actions = torch.stack([learners[i].greedy(obs[:, i], u[:, i]) for i in range(n)], 1)
-        final = torch.stack([u[:, i] == views[i].uA for i in range(n)], 1)
+        actions = learner.greedy(obs.transpose(0, 1), u.T).T
+        final = team_rm.final(u.T).T
         actions = torch.where(final, torch.full_like(actions, NONE), actions)
         td["agents", "action"] = actions
         nxt = env.step(td)["next"]
         label = nxt["label"]
-        u = states()
+        u = team_rm.step(u.T, local(label.reshape(-1), nxt["terminated"].reshape(-1)))[0].T
         finished = nxt["terminated"].reshape(-1) & ~done
         steps = torch.where(finished, torch.full_like(steps, t), steps)
         done |= finished
@@ -96,4 +108,4 @@ def evaluate_team(gridmap: GridMap, learners: Sequence, rms: Sequence[TensorRM],
                           steps.tolist())
     return EvalResult(float(done.float().mean()), float(steps.float().mean()), succ,
                       steps.tolist(), positions, rm_states, flags, labels,
-                      tuple(base.flag_names))
+                      tuple(env.flag_names))

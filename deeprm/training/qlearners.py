@@ -28,6 +28,7 @@ from deeprm.envs.grid import N_ACTIONS
 from deeprm.modules.qnet import make_qnet, transfer
 from deeprm.modules.qrm import QRMLoss, qrm_targets
 from deeprm.rm.tensor import TensorRM
+from deeprm.training.nstep import nstep_transitions
 
 logging.getLogger("torchrl").setLevel(logging.WARNING)
 
@@ -120,13 +121,14 @@ class DeepQ:
         """Store the transitions; one gradient step once ``learning_starts`` is reached.
 
         With ``n_step > 1`` a transition enters the replay n steps late, as an n-step
-        transition (:meth:`_nstep`); ``batch["done"]`` marks the end of an episode."""
+        transition (:func:`~deeprm.training.nstep.nstep_transitions`); ``batch["done"]``
+        marks the end of an episode."""
         if self.cfg.n_step == 1:
             self.replay.extend(batch)
         else:
             self.window.append(batch)
             if len(self.window) == self.cfg.n_step:
-                self.replay.extend(self._nstep())
+                self.replay.extend(nstep_transitions(self.window))
                 del self.window[0]
         if step < self.cfg.learning_starts or len(self.replay) == 0:
             return None
@@ -140,27 +142,6 @@ class DeepQ:
         if self.cfg.tau > 0 or self.gradient_steps % self.cfg.target_update == 0:
             self.updater.step()
         return float(loss.detach())
-
-    def _nstep(self) -> TensorDict:
-        """The n-step transitions from the oldest step t of the window t..t+n-1: for each
-        env the labels up to its episode's end (the rest set to the empty label, which no
-        RM edge takes), k = how many, and the observation and termination after step
-        t+k-1."""
-        n, w = self.cfg.n_step, torch.stack(self.window)  # [n, b]
-        done = w["done"]
-        j = torch.arange(n, device=done.device)[:, None]
-        first_end = torch.where(done, j, n).min(0).values  # [b]; n: none in the window
-        steps = torch.clamp(first_end + 1, max=n)
-        last = (steps - 1)[None]
-        labels = torch.where(j < steps[None], w["label"], 0).T.contiguous()
-        first = w[0]
-        return TensorDict({
-            "observation": first["observation"], "action": first["action"],
-            "label": labels, "steps": steps,
-            "terminated": w["terminated"].gather(0, last)[0],
-            "next": {"observation": w["next", "observation"].gather(
-                0, last[..., None].expand(1, *w["next", "observation"].shape[1:]))[0]},
-        }, batch_size=first.batch_size)
 
     def state_dict(self) -> dict:
         return {"net": self.loss.state_dict(), "optim": self.optim.state_dict(),

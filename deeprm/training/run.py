@@ -1,9 +1,10 @@
 """The training run: Algorithm 1 for every agent, team evaluations, files, checkpoints.
 
-``train(cfg)`` is what ``train.py`` calls. One iteration steps each agent's batch of
-isolated envs once (``n_envs`` transitions per agent). Every ``eval_every`` transitions the
-team is evaluated acting together, a metrics row is written, new RMs are saved, and (every
-``checkpoint_minutes``) a checkpoint is taken; ``--resume DIR`` continues from it.
+``train(cfg)`` is what ``train.py`` calls. One iteration steps every agent's batch of
+isolated envs once (``n_envs`` transitions per agent, :class:`~deeprm.training.team.Team`).
+Every ``eval_every`` transitions the team is evaluated acting together, a metrics row is
+written, new RMs are saved, and (every ``checkpoint_minutes``) a checkpoint is taken;
+``--resume DIR`` continues from it.
 """
 
 from __future__ import annotations
@@ -26,9 +27,9 @@ from deeprm.recording import Recorder
 from deeprm.rm.io_json import to_dict
 from deeprm.scene import metric_values
 from deeprm.training import checkpoint, rundir
-from deeprm.training.agent import AgentRun
 from deeprm.training.evaluate import EvalResult, evaluate_team
 from deeprm.training.initial import initial_rms
+from deeprm.training.team import Team
 
 
 class Run:
@@ -40,10 +41,9 @@ class Run:
         self.notes, self.global_info = init.notes, init.info
         if init.global_rm is not None:
             rundir.write_rm(run_dir / "rms" / "global", "global", init.global_rm)
-        self.agents = [
-            AgentRun(cfg, self.map, i, rm, learn=init.learn, device=self.device,
-                     seed=cfg.run.seed * 1000 + i)
-            for i, rm in enumerate(init.rms)]
+        self.team = Team(cfg, self.map, list(init.rms), learn=init.learn, device=self.device,
+                         seed=cfg.run.seed * 1000)
+        self.agents = self.team.agents
         self.evals, self.written = 0, [0] * len(self.agents)
         self.losses: list[float] = []
         self.last: EvalResult | None = None
@@ -51,18 +51,17 @@ class Run:
 
     @property
     def step(self) -> int:
-        return self.agents[0].steps
+        return self.team.steps
 
     def iterate(self) -> None:
-        for a in self.agents:
-            loss = a.step()
-            if loss is not None:
-                self.losses.append(loss)
+        loss = self.team.step()
+        if loss is not None:
+            self.losses.append(loss)
 
     def evaluate(self) -> dict:
         cfg = self.cfg
         self.last = res = evaluate_team(
-            self.map, [a.q for a in self.agents], [a.trm for a in self.agents],
+            self.map, self.team.learner, self.team.tracker.trms,
             episodes=cfg.evaluation.eval_episodes, max_steps=cfg.evaluation.eval_max_steps,
             seed=cfg.run.seed * 7_777 + self.evals, labelling=cfg.env.labelling, slip=cfg.env.slip,
             device=self.device, record=True)
@@ -72,8 +71,9 @@ class Run:
                "team_steps": res.team_steps,
                "rm_states": [a.rm.n_states for a in self.agents],
                "loss": float(np.mean(self.losses)) if self.losses else None,
-               "epsilon": [round(a.epsilon, 4) for a in self.agents] if deep else None,
-               "replay": [len(a.q.replay) for a in self.agents] if deep else None,
+               "epsilon": [round(a.epsilon(self.step), 4) for a in self.agents]
+               if deep else None,
+               "replay": [len(self.team.learner.replay)] * len(self.agents) if deep else None,
                "episodes": [a.stats.episodes for a in self.agents],
                "goal_episodes": [a.stats.goal_episodes for a in self.agents],
                "inducer_calls": [a.stats.inducer_calls for a in self.agents],
@@ -103,14 +103,13 @@ class Run:
             self.written[i] = len(a.stats.history)
 
     def state_dict(self) -> dict:
-        return {"agents": [a.state_dict() for a in self.agents], "evals": self.evals,
+        return {"team": self.team.state_dict(), "evals": self.evals,
                 "written": self.written, "losses": self.losses,
                 "torch_rng": torch.get_rng_state(), "python_rng": random.getstate(),
                 "numpy_rng": np.random.get_state(), "step": self.step}
 
     def load_state_dict(self, state: dict) -> None:
-        for a, s in zip(self.agents, state["agents"], strict=True):
-            a.load_state_dict(s)
+        self.team.load_state_dict(state["team"])
         self.evals, self.written, self.losses = state["evals"], state["written"], state["losses"]
         torch.set_rng_state(state["torch_rng"])
         random.setstate(state["python_rng"])
