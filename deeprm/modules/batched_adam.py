@@ -70,9 +70,11 @@ class BatchedAdam:
         torch._foreach_addcmul_(v, grads, grads, 1 - b2)
         step_size = (self.lr / (1 - b1 ** self.steps)).to(torch.float32)
         bc2_sqrt = (1 - b2 ** self.steps).sqrt().to(torch.float32)
-        for p, mi, vi in zip(params, m, v, strict=True):
-            denom = (vi.sqrt() / _per_agent(bc2_sqrt, vi)).add_(self.eps)
-            p.addcdiv_(mi * _per_agent(step_size, mi), denom, value=-1.0)
+        denom = torch._foreach_sqrt(v)
+        torch._foreach_div_(denom, [_per_agent(bc2_sqrt, t) for t in v])
+        torch._foreach_add_(denom, self.eps)
+        update = torch._foreach_mul(m, [_per_agent(step_size, t) for t in m])
+        torch._foreach_addcdiv_(params, update, denom, value=-1.0)
 
     @torch.no_grad()
     def reset_agent(self, i: int) -> None:

@@ -42,7 +42,8 @@ class Team:
         self.tracker = TeamRMTracker(rms, self.envs.propositions, e.n_envs, device)
         g = self.envs.grid
         self.learner = make_team_learner(cfg.agent, cfg.learner, g.height, g.width,
-                                         self.tracker.trms, device, seed + 7919)
+                                         self.tracker.trms, device, seed + 7919,
+                                         iterations=cfg.run.steps // e.n_envs)
         self.agents = [AgentRun(cfg, gridmap, i, rm, learn=learn,
                                 propositions=self.envs.propositions[i])
                        for i, rm in enumerate(rms)]

@@ -20,6 +20,7 @@ an agent's new RM is larger. Both learners read ``[N, B]`` TensorDicts (agent fi
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Sequence
 
 import torch
@@ -49,9 +50,10 @@ class TeamDeepQ:
     """DQN with RM-state-conditioned networks for N agents at once (module docstring)."""
 
     def __init__(self, cfg: LearnerConfig, height: int, width: int, rms: Sequence[TensorRM],
-                 device: torch.device, seed: int = 0) -> None:
+                 device: torch.device, seed: int = 0, compiled: bool = False) -> None:
         self.cfg, self.hw, self.device = cfg, (height, width), device
         self.n_agents = len(rms)
+        self.compiled = compiled
         self.rm = TeamRM(rms, device=device)
         self.replay = TeamReplay(cfg.buffer_size, self.n_agents, device)
         self.gen = torch.Generator(device=device).manual_seed(int(seed))
@@ -74,6 +76,9 @@ class TeamDeepQ:
         self.loss = TeamQRMLoss(self.net, self.rm, gamma=cfg.gamma, double=cfg.double,
                                 advantage=cfg.advantage)
         self.optim = optim
+        # torch.compile of forward and backward (AOT autograd); the RM's tables are
+        # tensors read through the loss, so a relearn does not recompile
+        self._loss_fn = torch.compile(self.loss) if self.compiled else self.loss
         self.updater = (SoftUpdate(self.loss, tau=cfg.tau) if cfg.tau > 0
                         else HardUpdate(self.loss, value_network_update_interval=1))
         if target is not None:
@@ -120,7 +125,7 @@ class TeamDeepQ:
             return None
         total = 0.0
         for _ in range(cfg.gradient_steps):
-            out = self.loss(self.replay.sample(cfg.batch_size, self.gen))
+            out = self._loss(self.replay.sample(cfg.batch_size, self.gen))
             self.optim.zero_grad()
             out["loss"].backward()
             clip_grad_norm_per_agent(self.optim.params, 10.0, self.n_agents)
@@ -130,6 +135,17 @@ class TeamDeepQ:
                 self.updater.step()
             total += float(out["loss_per_agent"].mean())
         return total / cfg.gradient_steps
+
+    def _loss(self, batch: TensorDict) -> TensorDict:
+        if self._loss_fn is self.loss:
+            return self.loss(batch)
+        try:
+            return self._loss_fn(batch)
+        except Exception as err:  # noqa: BLE001 - any compiler failure: eager instead
+            print(f"torch.compile failed ({type(err).__name__}: {str(err)[:200]}); "
+                  "training on eagerly", file=sys.stderr)
+            self.compiled, self._loss_fn = False, self.loss
+            return self.loss(batch)
 
     def state_dict(self) -> dict:
         return {"capacity": self.net.capacity, "loss": self.loss.state_dict(),
@@ -227,9 +243,16 @@ class TeamTabularQ:
 TeamLearner = TeamDeepQ | TeamTabularQ
 
 
+COMPILE_FROM = 200_000  # agent-iterations from which --compile auto compiles
+
+
 def make_team_learner(agent: str, cfg: LearnerConfig, height: int, width: int,
-                      rms: Sequence[TensorRM], device: torch.device, seed: int = 0
-                      ) -> TeamLearner:
-    """The team learner of kind ``agent`` (``"deep"`` or ``"tabular"``)."""
-    cls = TeamDeepQ if agent == "deep" else TeamTabularQ
-    return cls(cfg, height, width, rms, device, seed)
+                      rms: Sequence[TensorRM], device: torch.device, seed: int = 0,
+                      iterations: int = 0) -> TeamLearner:
+    """The team learner of kind ``agent`` (``"deep"`` or ``"tabular"``) for a run of
+    ``iterations`` iterations (which decides ``--compile auto``)."""
+    if agent != "deep":
+        return TeamTabularQ(cfg, height, width, rms, device, seed)
+    compiled = cfg.compile == "on" or (
+        cfg.compile == "auto" and iterations * len(rms) >= COMPILE_FROM)
+    return TeamDeepQ(cfg, height, width, rms, device, seed, compiled)
