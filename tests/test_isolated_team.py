@@ -13,6 +13,7 @@ from deeprm.envs.isolated_team import IsolatedTeam
 from deeprm.envs.named import get_map
 from deeprm.envs.rm_transform import RewardMachineTransform
 from deeprm.envs.team_tracker import TeamRMTracker
+from deeprm.rm import RewardMachine
 from deeprm.rm.library import task_rms
 
 
@@ -55,3 +56,27 @@ def test_the_team_of_isolated_envs_steps_as_separate_envs(task, sync_prob):
                 if ended[i].any() else nxt
         team.reset(ended)
         tracker.reset(ended)
+
+
+def test_the_tracker_keeps_long_traces_and_survives_a_checkpoint():
+    """Traces longer than the first capacity grow it; ``state``/``load_state`` restore the
+    traces and states; ``set_rm`` of one agent recomputes that agent's envs only."""
+    rms = task_rms("three-buttons", 3)[1]
+    props = [rm.propositions for rm in rms]
+    tracker = TeamRMTracker(rms, props, 2)
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(70):
+        label = torch.stack([torch.randint(0, 1 << len(p), (2,), generator=gen)
+                             for p in props])
+        tracker.step(label)
+    longest = max(len(tracker.trace(i, e)) for i in range(3) for e in range(2))
+    assert longest > 16  # past the initial capacity
+    copy = TeamRMTracker(rms, props, 2)
+    copy.load_state(tracker.state())
+    assert all(copy.trace(i, e) == tracker.trace(i, e) for i in range(3) for e in range(2))
+    assert torch.equal(copy.u, tracker.u)
+    before = tracker.u.clone()
+    tracker.set_rm(1, rms[1])  # the same RM: every state recomputed from the traces
+    assert torch.equal(tracker.u, before)
+    tracker.set_rm(1, RewardMachine.trivial(props[1]))
+    assert tracker.u[1].tolist() == [0, 0] and torch.equal(tracker.u[[0, 2]], before[[0, 2]])

@@ -216,3 +216,23 @@ def test_team_n_step_transitions_equal_each_agents():
         one = nstep_transitions([w[i] for w in window])
         for key in one.keys(True, True):
             assert torch.equal(team[i][key], one[key]), key
+
+
+@pytest.mark.slow
+def test_the_compiled_loss_equals_the_eager_one():
+    """``--compile on``: torch.compile of the team loss gives the eager loss and gradients."""
+    torch.manual_seed(0)
+    net = TeamQNet("per-state", len(TRMS), H, W, 6, 5, 16, 8)
+    for i, t in enumerate(TRMS):
+        net.load_agent(i, make_qnet("per-state", H, W, t.n_states, 5, 16, 8))
+    loss = TeamQRMLoss(net, TeamRM(TRMS, capacity=6))
+    batch = team_batch(TRMS, 32)
+    eager = loss(batch)
+    eager["loss"].backward()
+    grads = [p.grad.clone() for p in net.parameters()]
+    net.zero_grad()
+    compiled = torch.compile(loss)(batch)
+    compiled["loss"].backward()
+    torch.testing.assert_close(compiled["loss_per_agent"], eager["loss_per_agent"])
+    for p, g in zip(net.parameters(), grads, strict=True):
+        torch.testing.assert_close(p.grad, g, rtol=1e-4, atol=1e-6)

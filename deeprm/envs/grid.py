@@ -21,6 +21,7 @@ from deeprm.envs.layout import Cell, GridMap
 
 UP, RIGHT, DOWN, LEFT, NONE = 0, 1, 2, 3, 4
 N_ACTIONS = 5
+DONE = "done"  # the proposition an RM reads as the env's own task being done (--rm none)
 ACTION_NAMES = ("up", "right", "down", "left", "none")
 _DELTAS = ((-1, 0), (0, 1), (1, 0), (0, -1), (0, 0))
 DEFAULT_SLIP = 0.02  # the paper's p = 0.98 of moving as intended

@@ -21,9 +21,8 @@ from tensordict import TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 
 from deeprm.envs.base_env import GridEnvBase
-from deeprm.envs.compiled import CompiledIsolated
+from deeprm.envs.isolated_team import IsolatedTables
 from deeprm.envs.layout import GridMap
-from deeprm.envs.teammates import TeammateEvents
 
 
 class IsolatedGridEnv(GridEnvBase):
@@ -33,14 +32,12 @@ class IsolatedGridEnv(GridEnvBase):
         super().__init__(gridmap, int(agent), batch_size, **kwargs)
         self.agent = int(agent)
         self.flag_names: tuple[str, ...] = self.reference.flag_names
-        self.compiled = CompiledIsolated(self.reference)
-        self.teammates = TeammateEvents(self.reference)
+        tables = IsolatedTables.of(self.reference, self._obs_of_cell)
+        self.compiled, self.teammates = tables.compiled, tables.teammates
         c = self.compiled
-        cell_of_state = c.cell(torch.arange(c.n_states, device=self.device))
-        self._obs_of_state = self._obs_of_cell[cell_of_state]
+        self._obs_of_state = tables.obs_of_state
         # the counterfactual label of every table row, so a step gathers it like the label
-        self._cf_label = self.teammates.counterfactual(
-            c.label, c.cell(c.row_state), c.cell(c.next), c.row_coin)
+        self._cf_label = tables.cf_label
         b, dev = self.batch_size, self.device
         obs, act, rew = self._agent_specs(tuple(b))
         self.observation_spec = Composite(

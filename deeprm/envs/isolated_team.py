@@ -20,10 +20,30 @@ from dataclasses import dataclass
 
 import torch
 
-from deeprm.envs.compiled import slip_bounds, slip_class
+from deeprm.envs.compiled import CompiledIsolated, slip_bounds, slip_class
+from deeprm.envs.dynamics import Dynamics, make_dynamics
 from deeprm.envs.grid import N_ACTIONS
-from deeprm.envs.isolated_env import IsolatedGridEnv
 from deeprm.envs.layout import GridMap
+from deeprm.envs.teammates import TeammateEvents
+
+
+@dataclass
+class IsolatedTables:
+    """One agent's isolated env as lookup tables over its compiled state s: the step
+    tables of :class:`~deeprm.envs.compiled.CompiledIsolated`, the counterfactual label of
+    every row (``deeprm.envs.teammates``) and the ``(row, col)`` of every state."""
+
+    compiled: CompiledIsolated
+    teammates: TeammateEvents
+    cf_label: torch.Tensor
+    obs_of_state: torch.Tensor
+
+    @classmethod
+    def of(cls, dyn: Dynamics, obs_of_cell: torch.Tensor) -> IsolatedTables:
+        c, mates = CompiledIsolated(dyn), TeammateEvents(dyn)
+        cf = mates.counterfactual(c.label, c.cell(c.row_state), c.cell(c.next), c.row_coin)
+        cells = c.cell(torch.arange(c.n_states, device=obs_of_cell.device))
+        return cls(c, mates, cf, obs_of_cell[cells])
 
 
 @dataclass
@@ -43,24 +63,27 @@ class IsolatedTeam:
     def __init__(self, gridmap: GridMap, n_envs: int, *, device: torch.device | str = "cpu",
                  max_steps: int = 1000, slip: float = 0.02, sync_prob: float = 0.3,
                  labelling: str = "gated", seed: int = 0) -> None:
-        envs = [IsolatedGridEnv(gridmap, i, batch_size=1, device=device, max_steps=max_steps,
-                                slip=slip, sync_prob=sync_prob, labelling=labelling, seed=0)
-                for i in range(gridmap.n_agents)]
-        self.device = envs[0].device
-        self.grid, self.max_steps = envs[0].grid, int(max_steps)
+        self.device = torch.device(device)
+        dyns = [make_dynamics(gridmap, i, slip=slip, sync_prob=sync_prob, labelling=labelling,
+                              device=self.device) for i in range(gridmap.n_agents)]
+        g = self.grid = dyns[0].grid
+        obs_of_cell = g.positions(torch.arange(g.height * g.width, device=self.device))
+        envs = [IsolatedTables.of(d, obs_of_cell) for d in dyns]
+        self.max_steps = int(max_steps)
         self.n_agents, self.n_envs = len(envs), int(n_envs)
-        self.propositions: tuple[tuple[str, ...], ...] = tuple(e.propositions for e in envs)
+        self.propositions: tuple[tuple[str, ...], ...] = tuple(d.propositions for d in dyns)
         offsets, total = [], 0
         for e in envs:
             offsets.append(total)
             total += e.compiled.n_states
-        self._next = torch.cat([e.compiled.next + o for e, o in zip(envs, offsets, strict=True)])
+        pairs = list(zip(envs, offsets, strict=True))
+        self._next = torch.cat([e.compiled.next + o for e, o in pairs])
         self._label = torch.cat([e.compiled.label for e in envs])
-        self._cf_label = torch.cat([e._cf_label for e in envs])
+        self._cf_label = torch.cat([e.cf_label for e in envs])
         self._done = torch.cat([e.compiled.done for e in envs])
-        self._obs = torch.cat([e._obs_of_state for e in envs])
+        self._obs = torch.cat([e.obs_of_state for e in envs])
         self._initial = torch.stack([e.compiled.initial(self.n_envs) + o
-                                     for e, o in zip(envs, offsets, strict=True)])  # [N, B]
+                                     for e, o in pairs])  # [N, B]
         self._bounds = slip_bounds(slip, self.device)
         self.sync_prob = float(sync_prob)
         self.rng = torch.Generator(device=self.device).manual_seed(int(seed))

@@ -32,11 +32,12 @@ from tensordict import TensorDictBase
 from torchrl.data import Categorical, Composite, Unbounded
 from torchrl.envs.transforms import Transform
 
+from deeprm.envs.grid import DONE
 from deeprm.rm import RewardMachine
 from deeprm.rm.errors import RMError
 from deeprm.rm.tensor import TensorRM, bits_to_label
 
-DONE = "done"  # the proposition that stands for the env's own task being done
+__all__ = ["DONE", "RewardMachineTransform"]
 
 
 class RewardMachineTransform(Transform):

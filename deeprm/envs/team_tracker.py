@@ -16,7 +16,7 @@ from collections.abc import Sequence
 
 import torch
 
-from deeprm.envs.rm_transform import DONE
+from deeprm.envs.grid import DONE
 from deeprm.rm import RewardMachine
 from deeprm.rm.errors import RMError
 from deeprm.rm.team_tensor import TeamRM

@@ -33,7 +33,7 @@ from deeprm.rm import RewardMachine
 from deeprm.rm.io_json import from_dict, to_dict
 from deeprm.training import faults
 
-FORMAT, VERSION = "deeprm-checkpoint", 2
+FORMAT, VERSION = "deeprm-checkpoint", 3
 NAME = "checkpoint.pt"
 TAG = "__kind__"
 

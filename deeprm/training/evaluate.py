@@ -13,12 +13,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import torch
-from tensordict import TensorDictBase
 
-from deeprm.envs.grid import NONE
+from deeprm.envs.compiled import FastTeam
+from deeprm.envs.dynamics import make_dynamics
+from deeprm.envs.grid import DONE, NONE
 from deeprm.envs.layout import GridMap
-from deeprm.envs.rm_transform import DONE
-from deeprm.envs.team_env import TeamGridEnv
 from deeprm.rm.team_tensor import TeamRM
 from deeprm.rm.tensor import TensorRM, bits_to_label
 from deeprm.training.team_learners import TeamLearner
@@ -64,48 +63,56 @@ def evaluate_team(gridmap: GridMap, learner: TeamLearner, rms: Sequence[TensorRM
                   device: torch.device, record: bool = False) -> EvalResult:
     """``learner.greedy(obs [N, B, 2], u [N, B]) -> actions [N, B]`` (the team learner:
     agent i acts on its own slice); ``rms[i]`` is agent i's RM over its local propositions.
-    ``record`` keeps the first episode's positions and RM states (for playback)."""
-    env = TeamGridEnv(gridmap, batch_size=episodes, device=device, max_steps=max_steps,
-                      labelling=labelling, slip=slip, seed=seed)
-    team = env.propositions
-    # each agent's RM tracked on its local labels, without touching the team env's reward
-    # or end: all agents' RMs as one padded table
+    ``record`` keeps the first episode's positions and RM states (for playback).
+
+    The team's dynamics are stepped directly (``FastTeam``, what ``TeamGridEnv`` steps,
+    with the same random stream for the same seed): an evaluation is a loop of up to
+    ``max_steps`` small steps, where a TorchRL env's dispatch would be most of the cost."""
+    dyn = FastTeam(make_dynamics(gridmap, None, slip=slip, labelling=labelling,
+                                 device=device))
+    team, g = dyn.propositions, dyn.grid
+    obs_of_cell = g.positions(torch.arange(g.height * g.width, device=device))
+    rng = torch.Generator(device=device).manual_seed(int(seed))
+    no_coin = torch.ones(episodes, device=device)  # no simulated teammates here
+    # each agent's RM tracked on its local labels, without touching the team's end: all
+    # agents' RMs as one padded table
     team_rm, local = TeamRM(rms, device=device), LocalLabels(tuple(team), rms, device)
-    td = env.reset()
+    cells, flags_t = dyn.initial(episodes)
+    n = cells.shape[1]
     u = team_rm.u0[None, :].expand(episodes, -1).clone()  # [episodes, agents]
     done = torch.zeros(episodes, dtype=torch.bool, device=device)
     steps = torch.full((episodes,), max_steps, dtype=torch.long, device=device)
     positions, rm_states, flags, labels = [], [], [], []
 
-    def keep(t: TensorDictBase, lab: list[str]) -> None:
-        positions.append(t["agents", "observation"][0].tolist())
+    def keep(obs: torch.Tensor, lab: list[str]) -> None:
+        positions.append(obs[0].tolist())
         rm_states.append(u[0].tolist())
-        flags.append(t["flags"][0].tolist())
+        flags.append(flags_t[0].tolist())
         labels.append(lab)
 
+    obs = obs_of_cell[cells]  # [episodes, agents, 2]
     if record:
-        keep(td, [])
+        keep(obs, [])
     for t in range(1, max_steps + 1):
-        obs = td["agents", "observation"]
         actions = learner.greedy(obs.transpose(0, 1), u.T).T
         final = team_rm.final(u.T).T
         actions = torch.where(final, torch.full_like(actions, NONE), actions)
-        td["agents", "action"] = actions
-        nxt = env.step(td)["next"]
-        label = nxt["label"]
-        u = team_rm.step(u.T, local(label.reshape(-1), nxt["terminated"].reshape(-1)))[0].T
-        finished = nxt["terminated"].reshape(-1) & ~done
+        u_slip = torch.rand((episodes, n), generator=rng, device=device)
+        out = dyn.step(cells, flags_t, actions, u_slip, no_coin)
+        cells, flags_t, label = out.cells, out.flags, out.label
+        obs = obs_of_cell[cells]
+        u = team_rm.step(u.T, local(label, out.done))[0].T
+        finished = out.done & ~done
         steps = torch.where(finished, torch.full_like(steps, t), steps)
         done |= finished
         if record and (not bool(done[0]) or bool(finished[0])):
-            keep(nxt, sorted(bits_to_label(int(label[0]), team)))
+            keep(obs, sorted(bits_to_label(int(label[0]), team)))
         if bool(done.all()):
             break
-        td = nxt
     succ = done.tolist()
     if not record:
         return EvalResult(float(done.float().mean()), float(steps.float().mean()), succ,
                           steps.tolist())
     return EvalResult(float(done.float().mean()), float(steps.float().mean()), succ,
                       steps.tolist(), positions, rm_states, flags, labels,
-                      tuple(env.flag_names))
+                      tuple(dyn.flag_names))

@@ -19,9 +19,8 @@ from tensordict import TensorDictBase
 
 from deeprm.config import Config
 from deeprm.envs.collect import run_episodes
-from deeprm.envs.grid import N_ACTIONS
+from deeprm.envs.grid import DONE, N_ACTIONS
 from deeprm.envs.layout import GridMap
-from deeprm.envs.rm_transform import DONE
 from deeprm.envs.team_env import TeamGridEnv
 from deeprm.induction.inducer import Inducer
 from deeprm.induction.result import CallStats, count_line
