@@ -46,6 +46,7 @@ class TeamRMTracker:
         self._done_bit = torch.tensor(
             [len(p) if len(t.alphabet) > len(p) else -1
              for p, t in zip(self.propositions, self.trms, strict=True)], device=self.device)
+        self._reads_done = bool((self._done_bit >= 0).any())
         n = len(self.rms)
         self.u = self.team.u0[:, None].expand(n, int(n_envs)).clone()
         self._len = torch.zeros(n, int(n_envs), dtype=torch.long, device=self.device)
@@ -64,6 +65,8 @@ class TeamRMTracker:
     def with_done(self, label: torch.Tensor, done: torch.Tensor) -> torch.Tensor:
         """``label [N, ...]`` with the ``done`` bit set where ``done``, for the agents whose
         RM reads it (what the RM steps on; replayed labels need it too)."""
+        if not self._reads_done:
+            return label
         bit = self._done_bit.reshape(-1, *([1] * (label.dim() - 1)))
         return torch.where(bit >= 0, label | (done.long() << bit.clamp(min=0)), label)
 
@@ -102,6 +105,7 @@ class TeamRMTracker:
         self.team = self.team.with_agent(i, trm)
         self._done_bit[i] = (len(self.propositions[i])
                              if len(trm.alphabet) > len(self.propositions[i]) else -1)
+        self._reads_done = bool((self._done_bit >= 0).any())
         lens = self._len[i]
         u = torch.full_like(lens, trm.u0)
         for t in range(int(lens.max()) if lens.numel() else 0):

@@ -54,7 +54,8 @@ class Team:
         """One iteration (module docstring); the learner's loss (None before learning)."""
         cfg, envs, tracker = self.cfg, self.envs, self.tracker
         obs, u = envs.observation, tracker.u
-        eps = torch.tensor([a.epsilon(self.steps) for a in self.agents], device=self.device)
+        eps = (torch.tensor([a.epsilon(self.steps) for a in self.agents], device=self.device)
+               if cfg.agent == "deep" else None)  # the tabular agent explores by Boltzmann
         action = self.learner.act(obs, u, eps)
         out = envs.step(action)
         term = out.terminated  # the env's own end of the sub-task

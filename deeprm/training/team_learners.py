@@ -196,18 +196,19 @@ class TeamTabularQ:
         cell = obs[..., 0] * self.hw[1] + obs[..., 1]
         return self.q[torch.arange(self.n_agents, device=obs.device)[:, None], cell]
 
+    def _at(self, obs: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        """``Q_i(obs, u, .)`` ``[N, B, A]``."""
+        cell = obs[..., 0] * self.hw[1] + obs[..., 1]
+        return self.q[torch.arange(self.n_agents, device=obs.device)[:, None], cell, u]
+
     @torch.no_grad()
     def greedy(self, obs: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-        q = self._values(obs)
-        return torch.gather(q, 2, u[..., None, None].expand(*u.shape, 1, N_ACTIONS)
-                            ).squeeze(2).argmax(-1)
+        return self._at(obs, u).argmax(-1)
 
-    def act(self, obs: torch.Tensor, u: torch.Tensor, eps: torch.Tensor) -> torch.Tensor:
+    def act(self, obs: torch.Tensor, u: torch.Tensor, eps: torch.Tensor | None) -> torch.Tensor:
         """Boltzmann exploration with inverse temperature ``beta`` (the original's)."""
         del eps
-        q = self._values(obs)
-        q_u = torch.gather(q, 2, u[..., None, None].expand(*u.shape, 1, N_ACTIONS)).squeeze(2)
-        probs = torch.softmax(self.cfg.beta * q_u, -1).reshape(-1, N_ACTIONS)
+        probs = torch.softmax(self.cfg.beta * self._at(obs, u), -1).reshape(-1, N_ACTIONS)
         return torch.multinomial(probs, 1, generator=self.gen).reshape(u.shape)
 
     def observe(self, batch: TensorDict, step: int) -> float | None:
