@@ -4,7 +4,7 @@
     python benchmarks/iteration_profile.py --tasks rendezvous-10 --iterations 500
 
 For each task, ``Run.iterate`` (one iteration: every agent's ``n_envs`` transitions and its
-gradient step, ``--rm provided --agent deep``, the default settings) runs ``--iterations``
+gradient step, ``--rm provided --agent deep``, the default settings, eager) runs ``--iterations``
 times under cProfile in a fresh interpreter, with this checkout and with REV (a git
 worktree), after 300 warm-up iterations. The cumulative time of the functions that make
 each part of an iteration is summed, per iteration:
@@ -34,8 +34,8 @@ from train_throughput import worktree
 ROOT = Path(__file__).resolve().parents[1]
 PARTS = {  # part -> (file suffix, function name) pairs, both code versions
     "acting": [("training/qlearners.py", "act"), ("training/team_learners.py", "act")],
-    "replay": [("replay_buffers/replay_buffers.py", "extend"),
-               ("replay_buffers/replay_buffers.py", "sample"),
+    "replay": [("replay_buffers/replay_buffers/tensordict.py", "extend"),
+               ("replay_buffers/replay_buffers/tensordict.py", "sample"),
                ("training/team_replay.py", "extend"), ("training/team_replay.py", "sample")],
     "loss forward": [("modules/qrm.py", "forward"), ("modules/team_qrm.py", "forward")],
     "backward": [("torch/_tensor.py", "backward")],
@@ -51,7 +51,8 @@ from deeprm.config import Config
 from deeprm.training.run import Run
 torch.set_num_threads(1)
 task, k, parts = sys.argv[1], int(sys.argv[2]), json.loads(sys.argv[3])
-run = Run(Config.make(task=task, rm="provided", agent="deep"), Path(tempfile.mkdtemp()))
+eager = {"compile": "off"} if "compile" in Config().flat() else {}  # the baseline has none
+run = Run(Config.make(task=task, rm="provided", agent="deep", **eager), Path(tempfile.mkdtemp()))
 for _ in range(300):
     run.iterate()
 prof = cProfile.Profile()
@@ -62,10 +63,10 @@ prof.disable()
 stats = pstats.Stats(prof).stats
 total = sum(v[3] for (f, _, name), v in stats.items() if name == "iterate" and
             f.endswith("training/run.py"))
-out = {"total": total / k}
+out = {"total": 1e3 * total / k}
 for part, keys in parts.items():
     out[part] = sum(v[3] for (f, _, name), v in stats.items()
-                    if any(f.endswith(s) and name == n for s, n in keys)) / k
+                    if any(f.endswith(s) and name == n for s, n in keys)) * 1e3 / k
 print(json.dumps(out))
 """
 

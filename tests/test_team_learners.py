@@ -24,6 +24,7 @@ from deeprm.rm.tensor import TensorRM
 from deeprm.training.nstep import nstep_transitions
 from deeprm.training.qlearners import TabularQ
 from deeprm.training.team_learners import TeamDeepQ, TeamTabularQ
+from deeprm.training.team_replay import TeamReplay
 
 RMS = task_rms("three-buttons", 3)[1]  # 3 agents' RMs: 4, 5 and 4 states, own alphabets
 TRMS = [TensorRM(rm) for rm in RMS]
@@ -236,3 +237,27 @@ def test_the_compiled_loss_equals_the_eager_one():
     torch.testing.assert_close(compiled["loss_per_agent"], eager["loss_per_agent"])
     for p, g in zip(net.parameters(), grads, strict=True):
         torch.testing.assert_close(p.grad, g, rtol=1e-4, atol=1e-6)
+
+
+def test_the_team_replay_keeps_each_agents_transitions_apart():
+    """A ring per agent: the newest ``capacity`` transitions stay (wrapping around), each
+    agent samples only its own, and a saved replay loads to the same contents."""
+    replay = TeamReplay(capacity=10, n_agents=3)
+    for t in range(7):  # 7 x 2 transitions per agent: wraps around once
+        obs = torch.tensor([[[100 * i + 2 * t + e, 0] for e in range(2)] for i in range(3)])
+        replay.extend(TensorDict({"observation": obs, "next": {"observation": obs + 1}},
+                                 batch_size=[3, 2]))
+    assert len(replay) == 10
+    stored = replay.stored()["observation"][..., 0]
+    for i in range(3):
+        assert sorted(stored[i].tolist()) == [100 * i + k for k in range(4, 14)]
+    sample = replay.sample(50, torch.Generator().manual_seed(0))
+    assert sample.batch_size == (3, 50)
+    for i in range(3):
+        got = sample["observation"][i, :, 0]
+        assert ((got >= 100 * i + 4) & (got < 100 * i + 14)).all()
+        assert torch.equal(sample["next", "observation"][i], sample["observation"][i] + 1)
+    copy = TeamReplay(capacity=10, n_agents=3)
+    copy.load_state_dict(replay.state_dict())
+    assert torch.equal(copy.stored()["observation"], replay.stored()["observation"])
+    assert (copy.cursor, len(copy)) == (replay.cursor, len(replay))
