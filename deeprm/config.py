@@ -107,6 +107,11 @@ class LearnerConfig:
     labels, relabelled from every RM state u along the n steps (reward on entering uA,
     bootstrap gamma^n max Qbar(s_{t+n}, u_n)); uncorrected off-policy returns, as in
     Rainbow. 1: the paper's one-step QRM."""
+    shaping: bool = False
+    """Potential-based reward shaping from the RM (Camacho et al. 2019; Toro Icarte et al.
+    2022; beyond the paper): relabelled rewards r + gamma Phi(u') - Phi(u), Phi by value
+    iteration over the RM (deeprm/rm/potential.py), recomputed on every relearn; the
+    optimal policies are unchanged."""
     teammate_coins: bool = True
     """Relabel replayed transitions with the simulated teammates' coin whatever the hidden
     progress (deeprm/envs/teammates.py; beyond the paper, which relabels with the observed

@@ -261,3 +261,15 @@ def test_the_team_replay_keeps_each_agents_transitions_apart():
     copy.load_state_dict(replay.state_dict())
     assert torch.equal(copy.stored()["observation"], replay.stored()["observation"])
     assert (copy.cursor, len(copy)) == (replay.cursor, len(replay))
+
+
+@pytest.mark.parametrize("k", [1, 3])
+def test_gradient_steps_set_the_updates_per_iteration(k):
+    """``--gradient-steps k``: k gradient steps (and k target-clock ticks) per iteration."""
+    cfg = Config.make(learning_starts=1, batch_size=8, gradient_steps=k).learner
+    q = TeamDeepQ(cfg, H, W, TRMS, torch.device("cpu"))
+    batch = team_batch(TRMS, 4).set("done", torch.zeros(3, 4, dtype=torch.bool))
+    for step in range(1, 6):
+        assert q.observe(batch, step) is not None
+    assert q.updates == 5 * k
+    assert q.optim.steps.tolist() == [5.0 * k] * 3

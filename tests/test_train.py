@@ -62,7 +62,8 @@ def test_kill_and_resume_gives_the_same_result(request, tmp_path, agent):
     resumed: the metrics of the run never killed (for the deep agent the shared run, from a
     fresh interpreter; the tabular one's in this process). The killed run and the resume
     each run in a fresh interpreter."""
-    common = [*LEARNT_RUN, "--agent", agent]
+    # (seed 1 for the tabular agent: the seed on which it relearns before step 1200)
+    common = [*LEARNT_RUN, "--agent", agent, *(["--seed", "1"] if agent == "tabular" else [])]
     if agent == "deep":
         whole = request.getfixturevalue("shared_learnt_run")
     else:

@@ -8,6 +8,9 @@ l.14-17), through the team's padded :class:`~deeprm.rm.team_tensor.TeamRM`:
     u', r  = delta_u^i(u, label), delta_r^i(u, u')
     target = r + gamma * (1 - [u' = uA_i or terminated]) * max_a' Qbar_i(s', u', a')
 
+With ``--shaping`` the reward is ``r + gamma Phi_i(u') - Phi_i(u)`` (potential-based
+shaping from the RM, :mod:`deeprm.rm.potential`; ``TeamRM.potential``).
+
 Agent i's loss is the mean over its B transitions and its valid states (u < |U_i|,
 u != uA_i) of the smooth-L1 TD error, as its own ``QRMLoss`` would give; the module's
 ``loss`` is their sum, so one backward pass gives every agent its own gradient (no
@@ -45,7 +48,11 @@ def team_targets(rm: TeamRM, q_next: torch.Tensor, label: torch.Tensor,
     u_next, reward = rm.step_all(label)
     stop = rm.final(u_next) | terminated[..., None].bool()
     v = team_next_values(q_next, u_next, q_next_online)
-    return reward + gamma * (~stop).to(v.dtype) * v
+    go_on = gamma * (~stop).to(v.dtype)
+    if rm.potential is not None:  # r + gamma Phi(u') - Phi(u), Phi = 0 once stopped
+        u = torch.arange(rm.capacity, device=label.device).expand_as(u_next)
+        reward = reward + go_on * rm.phi(u_next) - rm.phi(u)
+    return reward + go_on * v
 
 
 def team_targets_n(rm: TeamRM, q_next: torch.Tensor, labels: torch.Tensor,
@@ -66,6 +73,9 @@ def team_targets_n(rm: TeamRM, q_next: torch.Tensor, labels: torch.Tensor,
         done = done | rm.final(u)
     bootstrap = torch.pow(torch.full_like(ret, gamma), steps) * (
         ~done & ~terminated[..., None].bool())
+    if rm.potential is not None:  # the shaping telescopes: gamma^k Phi(u_k) - Phi(u_0)
+        u0 = torch.arange(rm.capacity, device=labels.device).expand_as(u)
+        ret = ret + bootstrap * rm.phi(u) - rm.phi(u0)
     return ret + bootstrap * team_next_values(q_next, u, q_next_online)
 
 
