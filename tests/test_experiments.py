@@ -238,3 +238,18 @@ def test_cli_exits_2_when_every_run_failed(tmp_path, capsys):
     assert "2 runs in" in out and "2 failed" in out
     assert "python -m deeprm.experiments: error: every run failed (2 of 2)" in err
     assert (tmp_path / "scale.md").is_file()  # the table is still written
+
+
+def test_held_team_success_needs_nine_of_the_last_ten_evaluations():
+    from deeprm.experiments.report import held_from
+
+    def rows(successes):
+        return [{"step": 1000 * (k + 1), "team_success": s} for k, s in enumerate(successes)]
+
+    assert held_from(rows([0, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1])) == 2000
+    # a second miss in the window: held only once the window has left it behind
+    assert held_from(rows([0, 1, 0, 1, 1, 1, 1, 1, 1, 1, 1, 1])) == 11000
+    assert held_from(rows([1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 0])) is None  # the last lost
+    assert held_from(rows([1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 1])) is None
+    assert held_from(rows([0, 0, 1])) is None  # a short run: one miss at most as well
+    assert held_from(rows([0, 1, 1])) == 2000

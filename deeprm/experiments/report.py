@@ -42,6 +42,30 @@ def optimum(task: str) -> int | None:
         return None
 
 
+HOLD_WINDOW, HOLD_MIN = 10, 9  # held: 1.0 in at least 9 of the last 10 evaluations
+
+
+def held_from(rows: Sequence[dict]) -> int | None:
+    """The step from which a run holds team success, or None if it does not at its end.
+    An evaluation holds when it is at 1.0 and its window of the last ``HOLD_WINDOW``
+    evaluations misses 1.0 at most ``HOLD_WINDOW - HOLD_MIN`` times; the run holds from
+    the first evaluation after which every one holds (its last one included)."""
+    ok = [r["team_success"] >= 1.0 for r in rows]
+    misses = HOLD_WINDOW - HOLD_MIN
+
+    def holds(k: int) -> bool:
+        window = ok[max(0, k + 1 - HOLD_WINDOW): k + 1]
+        return ok[k] and len(window) - sum(window) <= misses
+
+    start = None
+    for k in range(len(rows)):
+        if not holds(k):
+            start = None
+        elif start is None:
+            start = k
+    return None if start is None else rows[start]["step"]
+
+
 def run_stats(run_dir: Path) -> dict | None:
     """What the tables need from one run directory (None without metrics)."""
     rows = read_jsonl(run_dir / "metrics.jsonl")
@@ -57,7 +81,9 @@ def run_stats(run_dir: Path) -> dict | None:
     timing = read_jsonl(run_dir / "timing.jsonl")
     if inducer_s is None and timing:
         inducer_s = timing[-1]["inducer_seconds"]
+    held = held_from(rows)
     return {"finished": summary.exists(), "step": last["step"],
+            "held_step": held, "held_wall": wall.get(held) if held is not None else None,
             "first_step": first, "first_wall": wall.get(first) if first is not None else None,
             "first_team_steps": first_row["team_steps"] if first_row is not None else None,
             "final_success": last["team_success"], "final_steps": last["team_steps"],
@@ -92,6 +118,9 @@ def group_stats(run_dirs: Sequence[Path]) -> dict | None:
         "first_step": _med([s["first_step"] for s in stats]),
         "first_wall": _med([s["first_wall"] for s in stats]),
         "first_team_steps": _med([s["first_team_steps"] for s in stats]),
+        "held": sum(s["held_step"] is not None for s in stats),
+        "held_step": _med([s["held_step"] for s in stats]),
+        "held_wall": _med([s["held_wall"] for s in stats]),
         "final_success": statistics.mean(s["final_success"] for s in stats),
         "final_steps": _med([s["final_steps"] for s in stats]),
         "rm_states": [_med([s["rm_states"][i] for s in stats]) for i in range(n_agents)],

@@ -9,8 +9,9 @@ sweep has one). Otherwise (e.g. ``three-buttons-30``) the budget is scaled to th
 steps = 100,000 per 100 cells, episode and evaluation cap 4 x cells (at most 5,000, at
 least 1,000), and epsilon decays over 40% of the steps. ``--steps`` replaces the budget and
 scales ``eps_decay`` by the same factor. Writes ``{out}/scale.md``: env steps and wall-clock
-to team success, final steps to goal against the structured oracle's optimum, inducer
-seconds.
+to team success and to *held* team success (1.0 in at least 9 of the last 10 evaluations,
+the last one included: ``report.held_from``), final steps to goal against the structured
+oracle's optimum, inducer seconds.
 """
 
 from __future__ import annotations
@@ -67,9 +68,10 @@ def scale_table(out: Path, maps: list[str], modes: list[str], seeds: list[int]) 
     lines = ["# Scaling: results", "",
              f"Seeds {seeds}; medians over seeds; optimum: structured oracle (exact).", "",
              "| map | size | agents | RM | budget | seeds solved | env steps to success 1.0 "
-             "| wall-clock to it | team steps then (optimum) | final success "
-             "| final steps to goal | RM states | inducer s | train steps/s |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| wall-clock to it | team steps then (optimum) | seeds held | env steps to held "
+             "| wall-clock to held | final success | final steps to goal | RM states "
+             "| inducer s | train steps/s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name in maps:
         m = get_map(name)
         for mode in modes:
@@ -83,7 +85,9 @@ def scale_table(out: Path, maps: list[str], modes: list[str], seeds: list[int]) 
                 f"| {f(_budget(dirs), ',')} | {s['solved']}/{s['runs']} "
                 f"| {f(s['first_step'], ',.0f')} | {f(s['first_wall'], '.0f', ' s')} "
                 f"| {f(s['first_team_steps'], '.1f')} ({report.optimum(name) or '?'}) "
-                f"| {s['final_success']:.2f} | {f(s['final_steps'], '.1f')} "
+                f"| {s['held']}/{s['runs']} | {f(s['held_step'], ',.0f')} "
+                f"| {f(s['held_wall'], '.0f', ' s')} | {s['final_success']:.2f} "
+                f"| {f(s['final_steps'], '.1f')} "
                 f"| {report.states(s['rm_states'])} | {f(s['inducer_s'], '.2f')} "
                 f"| {f(s['steps_per_s'], ',.0f')} |")
     return "\n".join(lines) + "\n"
