@@ -72,8 +72,8 @@ class LearnerConfig:
     batch_size: int = 128
     """Replayed transitions per gradient step (each relabelled for every RM state)."""
     compile: Literal["auto", "on", "off"] = "auto"
-    """torch.compile the deep learner's loss, forward and backward (CPU: about 2x at 10
-    agents, 1.2x at 2, after 5-15 s of compiling): auto: for runs of at least 200k
+    """torch.compile the deep learner's loss, forward and backward (faster per step, after
+    seconds of compiling: docs/benchmarks.md): auto: for runs of at least 200k
     agent-iterations (steps / n_envs x agents), where it pays; it falls back to eager
     when compiling fails."""
     gradient_steps: int = 1
