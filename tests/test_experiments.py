@@ -247,8 +247,9 @@ def test_held_team_success_needs_nine_of_the_last_ten_evaluations():
         return [{"step": 1000 * (k + 1), "team_success": s} for k, s in enumerate(successes)]
 
     assert held_from(rows([0, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1])) == 2000
-    # a second miss in the window: held only once the window has left it behind
-    assert held_from(rows([0, 1, 0, 1, 1, 1, 1, 1, 1, 1, 1, 1])) == 11000
+    assert held_from(rows([0, 1, 0, 1, 1, 1, 1, 1, 1, 1, 1, 1])) == 2000  # one miss allowed
+    # two misses within ten evaluations: held only from after them
+    assert held_from(rows([0, 1, 0, 0, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1])) == 5000
     assert held_from(rows([1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 0])) is None  # the last lost
     assert held_from(rows([1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 1])) is None
     assert held_from(rows([0, 0, 1])) is None  # a short run: one miss at most as well

@@ -47,23 +47,18 @@ HOLD_WINDOW, HOLD_MIN = 10, 9  # held: 1.0 in at least 9 of the last 10 evaluati
 
 def held_from(rows: Sequence[dict]) -> int | None:
     """The step from which a run holds team success, or None if it does not at its end.
-    An evaluation holds when it is at 1.0 and its window of the last ``HOLD_WINDOW``
-    evaluations misses 1.0 at most ``HOLD_WINDOW - HOLD_MIN`` times; the run holds from
-    the first evaluation after which every one holds (its last one included)."""
+    A run holds when its last evaluation is at 1.0 and its last ``HOLD_WINDOW``
+    evaluations miss 1.0 at most ``HOLD_WINDOW - HOLD_MIN`` times; it holds from the first
+    evaluation at 1.0 after which no ``HOLD_WINDOW`` consecutive evaluations miss more."""
     ok = [r["team_success"] >= 1.0 for r in rows]
-    misses = HOLD_WINDOW - HOLD_MIN
+    allowed = HOLD_WINDOW - HOLD_MIN
 
-    def holds(k: int) -> bool:
-        window = ok[max(0, k + 1 - HOLD_WINDOW): k + 1]
-        return ok[k] and len(window) - sum(window) <= misses
+    def steady(tail: list[bool]) -> bool:
+        return all(tail[j:j + HOLD_WINDOW].count(False) <= allowed for j in range(len(tail)))
 
-    start = None
-    for k in range(len(rows)):
-        if not holds(k):
-            start = None
-        elif start is None:
-            start = k
-    return None if start is None else rows[start]["step"]
+    if not ok or not ok[-1] or ok[-HOLD_WINDOW:].count(False) > allowed:
+        return None
+    return next(rows[k]["step"] for k in range(len(ok)) if ok[k] and steady(ok[k:]))
 
 
 def run_stats(run_dir: Path) -> dict | None:

@@ -10,7 +10,8 @@ steps = 100,000 per 100 cells, episode and evaluation cap 4 x cells (at most 5,0
 least 1,000), and epsilon decays over 40% of the steps. ``--steps`` replaces the budget and
 scales ``eps_decay`` by the same factor. Writes ``{out}/scale.md``: env steps and wall-clock
 to team success and to *held* team success (1.0 in at least 9 of the last 10 evaluations,
-the last one included: ``report.held_from``), final steps to goal against the structured
+the last one included; held from the evaluation after which no 10 in a row miss more:
+``report.held_from``), final steps to goal against the structured
 oracle's optimum, inducer seconds.
 """
 
