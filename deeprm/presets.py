@@ -17,7 +17,10 @@ PRESETS: dict[str, Config] = {
     # learn the paper's RMs (A2 and A3 without their back edges) and reach team success at
     # 8k-10k transitions; "shared" gives smaller RMs, equivalent on the env's traces only.
     "three-buttons": Config.make(task="three-buttons", necessary_events="all"),
-    "rendezvous-10": Config.make(task="rendezvous-10", steps=300_000),
+    # Polyak target updates (tau 0.005) on the larger Rendezvous maps: measured, learnt RMs,
+    # seeds 0-2 (docs/decisions.md): rendezvous-10 held team success on 3 of 3 seeds (hard
+    # copies: none), rendezvous-25x2 in 600k steps on 2 of 3, rendezvous-25x4 on 1 of 3
+    "rendezvous-10": Config.make(task="rendezvous-10", steps=300_000, tau=0.005),
     # Large ThreeButtons maps: gamma near 1 (on 50x50 gamma 0.9 puts A1's values at yellow
     # near 0.9^70 ~ 6e-4, below the net's error), a replay as large as the budget (A1's rare
     # goal episodes left a 100k one too soon) and, on 50x50, --eps-restart (a late relearn
@@ -31,13 +34,12 @@ PRESETS: dict[str, Config] = {
                                eval_max_steps=5_000, eps_decay=500_000, n_envs=32,
                                gamma=0.99, buffer_size=2_000_000, eval_every=20_000,
                                eps_restart=True, n_step=10),
-    "rendezvous-25x2": Config.make(task="rendezvous-25x2", steps=300_000, n_envs=16, gamma=0.95,
+    "rendezvous-25x2": Config.make(task="rendezvous-25x2", steps=600_000, n_envs=16, gamma=0.95,
                               max_steps=2_500, eval_max_steps=2_500, eps_decay=60_000,
-                              eval_every=20_000),
-    # measured: learnt RMs first reached team success at 240k transitions (docs/benchmarks.md)
-    "rendezvous-25x4": Config.make(task="rendezvous-25x4", steps=400_000, n_envs=16, gamma=0.95,
+                              eval_every=20_000, tau=0.005),
+    "rendezvous-25x4": Config.make(task="rendezvous-25x4", steps=600_000, n_envs=16, gamma=0.95,
                               max_steps=2_500, eval_max_steps=2_500, eps_decay=60_000,
-                              eval_every=20_000),
+                              eval_every=20_000, tau=0.005),
     "rendezvous-25x10": Config.make(task="rendezvous-25x10", steps=600_000, n_envs=16, gamma=0.95,
                                max_steps=2_500, eval_max_steps=2_500, eps_decay=90_000,
                                eval_every=20_000),

@@ -211,7 +211,7 @@ def test_scale_configs():
     other = scale.scale_overrides("three-buttons-30")  # no preset: scaled to the map
     assert other == {"steps": 900_000, "max_steps": 3_600, "eval_max_steps": 3_600,
                      "eps_decay": 360_000}
-    assert scale.scale_overrides("rendezvous-25x4", steps=50_000)["eps_decay"] == 7_500
+    assert scale.scale_overrides("rendezvous-25x4", steps=50_000)["eps_decay"] == 5_000
 
 
 def test_scale_cli_tiny(tmp_path, capsys):
