@@ -116,3 +116,16 @@ def test_n_step_qrm_learns_with_learnt_rms(tmp_path):
     nstep = run(tmp_path, "rendezvous", "learnt", 30_000, n_step=3)
     assert max(r["team_success"] for r in nstep) == 1.0
     assert nstep[-1]["team_success"] >= 0.9 and nstep[-1]["team_steps"] <= 20
+
+
+def test_a_25x25_map_is_held(tmp_path):
+    """rendezvous-25x2's preset (learnt RMs, Polyak target updates, 600k steps) holds team
+    success: 1.0 in at least 9 of the last 10 evaluations, the last one included, near the
+    optimum (38 team steps)."""
+    from deeprm.experiments.report import held_from
+
+    cfg = task_config("rendezvous-25x2", rm="learnt", seed=0, out=tmp_path / "run",
+                      progress=False, rerun="off")
+    rows = [json.loads(x) for x in (train(cfg) / "metrics.jsonl").read_text().splitlines()]
+    assert held_from(rows) is not None, [r["team_success"] for r in rows]
+    assert rows[-1]["team_steps"] <= 1.15 * 38
