@@ -1,4 +1,6 @@
-"""The two Q-learners behind one interface: deep (DQN over RM-state heads) and tabular.
+"""One agent's two Q-learners behind one interface: deep (DQN over RM-state heads) and
+tabular. Training steps the whole team's learners as one (:mod:`deeprm.training.team_learners`,
+tested against these); these serve a single agent, e.g. on a user's env.
 
 Both learn Q(s, u, a) for every RM state u of the current RM from the same relabelled
 transitions (:mod:`deeprm.modules.qrm`); only storage and update differ:
@@ -23,7 +25,7 @@ from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.objectives import HardUpdate, SoftUpdate
 
-from deeprm.config import Config, LearnerConfig
+from deeprm.config import LearnerConfig
 from deeprm.envs.grid import N_ACTIONS
 from deeprm.modules.qnet import make_qnet, transfer
 from deeprm.modules.qrm import QRMLoss, qrm_targets
@@ -206,9 +208,3 @@ class TabularQ:
     def load_state_dict(self, state: dict) -> None:
         self.q = state["q"].to(self.device)
 
-
-def make_qlearner(cfg: Config, height: int, width: int, rm: TensorRM,
-                  device: torch.device) -> QLearner:
-    """``cfg.agent``'s Q-learner, configured by its own section, ``cfg.learner``."""
-    cls = DeepQ if cfg.agent == "deep" else TabularQ
-    return cls(cfg.learner, height, width, rm, device)
