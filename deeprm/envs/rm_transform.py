@@ -33,6 +33,7 @@ from torchrl.data import Categorical, Composite, Unbounded
 from torchrl.envs.transforms import Transform
 
 from deeprm.envs.grid import DONE
+from deeprm.envs.team_tracker import alphabet
 from deeprm.rm import RewardMachine
 from deeprm.rm.errors import RMError
 from deeprm.rm.tensor import TensorRM, bits_to_label
@@ -80,8 +81,7 @@ class RewardMachineTransform(Transform):
     def alphabet(self) -> tuple[str, ...]:
         """The label bits the RM reads: the env's propositions, then ``done`` if the RM
         uses it and the env does not label it."""
-        props = self.propositions
-        return (*props, DONE) if DONE in self.rm.propositions and DONE not in props else props
+        return alphabet(self.rm, self.propositions)
 
     @property
     def tensor_rm(self) -> TensorRM:

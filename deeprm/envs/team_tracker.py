@@ -43,10 +43,9 @@ class TeamRMTracker:
             self.rms.append(rm)
             self.trms.append(self._tensor_rm(i, rm))
         self.team = TeamRM(self.trms, device=self.device)
-        self._done_bit = torch.tensor(
-            [len(p) if len(t.alphabet) > len(p) else -1
-             for p, t in zip(self.propositions, self.trms, strict=True)], device=self.device)
-        self._reads_done = bool((self._done_bit >= 0).any())
+        self._done_bit = torch.full((len(self.rms),), -1, device=self.device)
+        for i in range(len(self.rms)):
+            self._set_done_bit(i)
         n = len(self.rms)
         self.u = self.team.u0[:, None].expand(n, int(n_envs)).clone()
         self._len = torch.zeros(n, int(n_envs), dtype=torch.long, device=self.device)
@@ -60,6 +59,13 @@ class TeamRMTracker:
             raise RMError(f"agent {i + 1}'s RM reads {', '.join(unknown)}, which its env "
                           f"does not label ({' '.join(alpha)})")
         return TensorRM(rm, alpha, device=self.device)
+
+    def _set_done_bit(self, i: int) -> None:
+        """Where agent ``i``'s RM reads the env's own end: the bit after its propositions
+        (-1: its RM has no ``done``)."""
+        n = len(self.propositions[i])
+        self._done_bit[i] = n if len(self.trms[i].alphabet) > n else -1
+        self._reads_done = bool((self._done_bit >= 0).any())
 
     # -- stepping ---------------------------------------------------------------------------
     def with_done(self, label: torch.Tensor, done: torch.Tensor) -> torch.Tensor:
@@ -103,9 +109,7 @@ class TeamRMTracker:
         trm = self._tensor_rm(i, rm)
         self.rms[i], self.trms[i] = rm, trm
         self.team = self.team.with_agent(i, trm)
-        self._done_bit[i] = (len(self.propositions[i])
-                             if len(trm.alphabet) > len(self.propositions[i]) else -1)
-        self._reads_done = bool((self._done_bit >= 0).any())
+        self._set_done_bit(i)
         lens = self._len[i]
         u = torch.full_like(lens, trm.u0)
         for t in range(int(lens.max()) if lens.numel() else 0):
