@@ -224,6 +224,25 @@ def test_scale_cli_tiny(tmp_path, capsys):
     assert "1 runs in" in capsys.readouterr().out
 
 
+def test_scale_benchmark_rows_and_seeds(tmp_path):
+    """The benchmark's rows: learnt RMs (deep) on --seeds, the others on --baseline-seeds;
+    ``tabular`` is learnt RMs with the tabular learner."""
+    jobs = scale.scale_jobs(["rendezvous-25x2"], ["learnt", "provided", "tabular"], [0, 1, 2],
+                            baseline_seeds=[0])
+    assert [(j.mode, j.agent, j.seed) for j in jobs] == [
+        ("learnt", "deep", 0), ("learnt", "deep", 1), ("learnt", "deep", 2),
+        ("provided", "deep", 0), ("learnt", "tabular", 0)]
+    assert jobs[-1].config(tmp_path).agent == "tabular"
+    assert scale.MAPS[-1] == "rendezvous-50x10" and len(scale.MAPS) == 7
+    sets = [f"{k}={v}" for k, v in TINY.items() if k != "steps"]
+    assert cli(["scale", "--maps", "rendezvous-25x2", "--modes", "tabular", "--seeds", "1",
+                "--steps", "400", "--jobs", "1", "--out", str(tmp_path), "--set", *sets]) == 0
+    assert (tmp_path / "rendezvous-25x2-learnt-tabular-s0" / "summary.json").is_file()
+    text = (tmp_path / "scale.md").read_text()
+    assert "| rendezvous-25x2 | 25x25 | 2 | learnt (tabular) | 400 | 0/1 |" in text
+    assert "other rows: seeds [0]" in text
+
+
 def test_cli_help_lists_subcommands():
     proc = subprocess.run([sys.executable, "-m", "deeprm.experiments", "--help"], cwd=ROOT,
                           capture_output=True, text=True, timeout=60)
