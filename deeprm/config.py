@@ -112,6 +112,10 @@ class LearnerConfig:
     2022; beyond the paper): relabelled rewards r + gamma Phi(u') - Phi(u), Phi by value
     iteration over the RM (deeprm/rm/potential.py), recomputed on every relearn; the
     optimal policies are unchanged."""
+    shaping_potential: Literal["value", "progress"] = "value"
+    """--shaping's potential: value (Phi by value iteration, which shapes a step towards uA
+    to about 0 and charges the time spent in u) or progress (Phi(u) = -edges from u to uA:
+    about +1 for each RM edge towards uA, -1 away from it)."""
     teammate_coins: bool = True
     """Relabel replayed transitions with the simulated teammates' coin whatever the hidden
     progress (deeprm/envs/teammates.py; beyond the paper, which relabels with the observed

@@ -17,23 +17,24 @@ PRESETS: dict[str, Config] = {
     # learn the paper's RMs (A2 and A3 without their back edges) and reach team success at
     # 8k-10k transitions; "shared" gives smaller RMs, equivalent on the env's traces only.
     "three-buttons": Config.make(task="three-buttons", necessary_events="all"),
-    # Polyak target updates (tau 0.005) on the larger Rendezvous maps: measured, learnt RMs,
-    # seeds 0-2 (docs/decisions.md): rendezvous-10 held team success on 3 of 3 seeds (hard
-    # copies: none), rendezvous-25x2 in 600k steps on 2 of 3, rendezvous-25x4 on 1 of 3
+    # Polyak target updates (tau 0.005) on every larger map: measured with learnt RMs,
+    # seeds 0-2, against hard copies every 100 gradient steps (docs/decisions.md): seeds
+    # that hold team success, rendezvous-10 3/3 (hard copies 0/3), rendezvous-25x2 2/3
+    # (0/3), rendezvous-25x4 1/3 (0/3); three-buttons-50 seed 0 held from 1.58M
     "rendezvous-10": Config.make(task="rendezvous-10", steps=300_000, tau=0.005),
     # Large ThreeButtons maps: gamma near 1 (on 50x50 gamma 0.9 puts A1's values at yellow
     # near 0.9^70 ~ 6e-4, below the net's error), a replay as large as the budget (A1's rare
     # goal episodes left a 100k one too soon) and, on 50x50, --eps-restart (a late relearn
     # had reset Q with epsilon at its floor) and n-step QRM targets (5 on 25x25, 10 on
-    # 50x50): with them learnt RMs reach team success 1.0 (50x50: first at 700k
-    # transitions), where one-step QRM never did on 50x50 in 2M (docs/benchmarks.md).
+    # 50x50), where one-step QRM never reached team success on 50x50 in 2M
+    # (docs/benchmarks.md).
     "three-buttons-25": Config.make(task="three-buttons-25", steps=500_000, max_steps=2_500,
                                eval_max_steps=2_500, eps_decay=200_000, gamma=0.95,
                                buffer_size=500_000, eval_every=10_000, n_step=5),
-    "three-buttons-50": Config.make(task="three-buttons-50", steps=2_000_000, max_steps=5_000,
+    "three-buttons-50": Config.make(task="three-buttons-50", steps=3_000_000, max_steps=5_000,
                                eval_max_steps=5_000, eps_decay=500_000, n_envs=32,
-                               gamma=0.99, buffer_size=2_000_000, eval_every=20_000,
-                               eps_restart=True, n_step=10),
+                               gamma=0.99, buffer_size=3_000_000, eval_every=20_000,
+                               eps_restart=True, n_step=10, tau=0.005),
     "rendezvous-25x2": Config.make(task="rendezvous-25x2", steps=600_000, n_envs=16, gamma=0.95,
                               max_steps=2_500, eval_max_steps=2_500, eps_decay=60_000,
                               eval_every=20_000, tau=0.005),
@@ -42,7 +43,17 @@ PRESETS: dict[str, Config] = {
                               eval_every=20_000, tau=0.005),
     "rendezvous-25x10": Config.make(task="rendezvous-25x10", steps=600_000, n_envs=16, gamma=0.95,
                                max_steps=2_500, eval_max_steps=2_500, eps_decay=90_000,
-                               eval_every=20_000),
+                               eval_every=20_000, tau=0.005),
+    # 50x50 with 10 agents: each agent's first goal trace comes from a random walk (to W,
+    # staying for the coin, on to a goal up to 43 cells away: about 1 in 100 episodes of
+    # 5,000 steps), so exploration is long (eps_decay 1M) and nothing is dropped (a 2M
+    # replay); 10-step targets and progress shaping (a reward for each RM edge towards uA)
+    # carry the rare goals back to W
+    "rendezvous-50x10": Config.make(task="rendezvous-50x10", steps=2_000_000, n_envs=16,
+                               gamma=0.99, max_steps=5_000, eval_max_steps=5_000,
+                               eps_decay=1_000_000, eval_every=20_000, tau=0.005,
+                               buffer_size=2_000_000, n_step=10, shaping=True,
+                               shaping_potential="progress"),
     "demo": Config.make(task="rendezvous", steps=30_000, out=Path("runs/demo")),
 }
 

@@ -204,8 +204,9 @@ def test_paper_grid():
 
 def test_scale_configs():
     big = scale.scale_overrides("three-buttons-50")
-    assert big["steps"] == 2_000_000 and big["n_envs"] == 32 and "task" not in big
-    assert big["gamma"] == 0.99 and big["buffer_size"] == 2_000_000 and big["n_step"] == 10
+    assert big["steps"] == 3_000_000 and big["n_envs"] == 32 and "task" not in big
+    assert big["gamma"] == 0.99 and big["buffer_size"] == 3_000_000 and big["n_step"] == 10
+    assert big["tau"] == 0.005
     assert scale.scale_overrides("three-buttons") == {"necessary_events": "all"}  # its preset
     assert scale.scale_overrides("rendezvous-25x2")["gamma"] == 0.95  # a preset
     other = scale.scale_overrides("three-buttons-30")  # no preset: scaled to the map

@@ -11,7 +11,7 @@ from deeprm.modules.team_qrm import team_targets
 from deeprm.rm import RewardMachine
 from deeprm.rm.library import task_rms
 from deeprm.rm.machine import Edge
-from deeprm.rm.potential import rm_potential
+from deeprm.rm.potential import potential, progress_potential, rm_potential
 from deeprm.rm.team_tensor import TeamRM
 from deeprm.rm.tensor import TensorRM
 from deeprm.training.team_learners import TeamDeepQ
@@ -31,6 +31,15 @@ def test_the_potential_is_the_discounted_distance_to_the_final_state():
     assert rm_potential(RewardMachine.trivial(("a",)), 0.9) == [0.0, 0.0]  # uA unreachable
 
 
+def test_the_progress_potential_is_minus_the_edges_to_the_final_state():
+    assert progress_potential(RM) == [-2.0, -1.0, 0.0]
+    a2 = task_rms("three-buttons", 3)[1][1]
+    assert progress_potential(a2)[a2.index("u0")] == -4.0
+    assert progress_potential(RewardMachine.trivial(("a",))) == [-2.0, 0.0]  # unreachable
+    with pytest.raises(ValueError, match="unknown potential"):
+        potential(RM, "nope", 0.9)
+
+
 def solve(rm: TeamRM, gamma: float, sweeps: int = 300) -> torch.Tensor:
     """Exact Q-iteration on a corridor of 7 cells (actions left, stay, right; start 3):
     'a' on arriving at cell 0, 'b' at cell 6, 'c' at cell 3; returns Q [cells, U, 3]."""
@@ -47,11 +56,12 @@ def solve(rm: TeamRM, gamma: float, sweeps: int = 300) -> torch.Tensor:
     return q
 
 
-def test_shaping_keeps_the_greedy_policy_of_the_exact_solution():
+@pytest.mark.parametrize("kind", ["value", "progress"])
+def test_shaping_keeps_the_greedy_policy_of_the_exact_solution(kind):
     gamma = 0.9
     plain = solve(TeamRM([TensorRM(RM)]), gamma)
-    shaped = solve(TeamRM([TensorRM(RM)], shaping_gamma=gamma), gamma)
-    phi = torch.tensor(rm_potential(RM, gamma))
+    shaped = solve(TeamRM([TensorRM(RM)], shaping_gamma=gamma, shaping_potential=kind), gamma)
+    phi = torch.tensor(potential(RM, kind, gamma))
     live = [0, 1]  # uA has no Q-function
     # the shaped optimum is the unshaped one minus Phi(u): the same argmax everywhere
     torch.testing.assert_close(shaped[:, live], plain[:, live] - phi[live][None, :, None])
@@ -67,3 +77,7 @@ def test_the_potentials_are_recomputed_when_an_agent_relearns():
     q.reset(0, TensorRM(RM))
     torch.testing.assert_close(q.rm.potential[0], torch.tensor([0.9, 1.0, 0.0]))
     torch.testing.assert_close(q.loss.rm.potential[1], torch.tensor([0.9, 1.0, 0.0]))
+    cfg = Config.make(shaping=True, shaping_potential="progress", gamma=0.9).learner
+    progress = TeamDeepQ(cfg, 7, 7, rms, torch.device("cpu"))
+    progress.reset(0, TensorRM(RM))
+    assert progress.loss.rm.potential[0].tolist() == [-2.0, -1.0, 0.0]

@@ -130,7 +130,7 @@ def test_task_starts_from_its_preset():
     assert cli.parse(["--task=three-buttons", "--necessary-events", "off"]
                      ).induction.necessary_events == "off"
     big = cli.parse(["--task", "three-buttons-50", "--seed", "3"])
-    assert (big.run.steps, big.env.max_steps, big.run.seed) == (2_000_000, 5_000, 3)
+    assert (big.run.steps, big.env.max_steps, big.run.seed) == (3_000_000, 5_000, 3)
     assert cli.parse(["--task", "rendezvous"]) == Config(task="rendezvous")
     assert cli.parse(["--preset", "demo"]).run.steps == 30_000
 

@@ -109,17 +109,22 @@ class TeamQRMLoss(LossModule):
                         strict=True):
             t[i] = p[i]
 
+    @torch.no_grad()
+    def targets(self, td: TensorDictBase) -> torch.Tensor:
+        """The QRM targets ``[N, B, U]`` of a batch for every RM state (module docstring)."""
+        nxt, label, term = td["next", "observation"], td["label"], td["terminated"]
+        q_next = self._target_network(nxt)
+        online = self.value_network(nxt) if self.double else None
+        if label.dim() == 3:  # n-step transitions
+            target = team_targets_n(self.rm, q_next, label, td["steps"], term, self.gamma,
+                                    online)
+        else:
+            target = team_targets(self.rm, q_next, label, term, self.gamma, online)
+        return target
+
     def forward(self, td: TensorDictBase) -> TensorDict:
-        obs, nxt, label = td["observation"], td["next", "observation"], td["label"]
-        term = td["terminated"]
-        with torch.no_grad():
-            q_next = self._target_network(nxt)
-            online = self.value_network(nxt) if self.double else None
-            if label.dim() == 3:  # n-step transitions
-                target = team_targets_n(self.rm, q_next, label, td["steps"], term,
-                                        self.gamma, online)
-            else:
-                target = team_targets(self.rm, q_next, label, term, self.gamma, online)
+        obs = td["observation"]
+        target = self.targets(td)
         q = self.value_network(obs)  # [N, B, U, A]
         a = td["action"][..., None, None].expand(*q.shape[:3], 1)
         if self.advantage:

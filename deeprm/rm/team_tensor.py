@@ -21,7 +21,7 @@ from collections.abc import Sequence
 import torch
 
 from deeprm.rm.errors import RMError
-from deeprm.rm.potential import rm_potential
+from deeprm.rm.potential import potential
 from deeprm.rm.tensor import TensorRM
 
 MAX_TEAM_TABLE = 1 << 24  # entries of next [N, U, L]; a larger team alphabet is refused
@@ -31,10 +31,11 @@ class TeamRM:
     """N agents' RMs padded into one table (see the module docstring)."""
 
     def __init__(self, rms: Sequence[TensorRM], capacity: int = 0,
-                 device: torch.device | str = "cpu", shaping_gamma: float | None = None
-                 ) -> None:
+                 device: torch.device | str = "cpu", shaping_gamma: float | None = None,
+                 shaping_potential: str = "value") -> None:
         """``shaping_gamma``: also hold each state's potential Phi(u) for that discount
-        (:mod:`deeprm.rm.potential`), ``potential [N, U]``; None: no shaping."""
+        (:mod:`deeprm.rm.potential`, of kind ``shaping_potential``), ``potential [N, U]``;
+        None: no shaping."""
         if not rms:
             raise RMError("TeamRM needs at least one RM")
         self.rms = tuple(rms)
@@ -57,19 +58,21 @@ class TeamRM:
         states = torch.arange(u_cap, device=self.device)
         self.valid = (states < self.n_states[:, None]) & (states != self.uA[:, None])
         self._base = torch.arange(n, device=self.device) * u_cap  # i U
-        self.shaping_gamma = shaping_gamma
+        self.shaping_gamma, self.shaping_potential = shaping_gamma, shaping_potential
         self.potential: torch.Tensor | None = None
         if shaping_gamma is not None:
             phi = torch.zeros(n, u_cap)
             for i, r in enumerate(self.rms):
-                phi[i, : r.n_states] = torch.tensor(rm_potential(r.rm, shaping_gamma))
+                phi[i, : r.n_states] = torch.tensor(potential(r.rm, shaping_potential,
+                                                              shaping_gamma))
             self.potential = phi.to(self.device)
 
     def with_agent(self, i: int, rm: TensorRM) -> TeamRM:
         """The team with agent ``i``'s RM replaced (the capacity never shrinks)."""
         rms = list(self.rms)
         rms[i] = rm
-        return TeamRM(rms, self.capacity, self.device, self.shaping_gamma)
+        return TeamRM(rms, self.capacity, self.device, self.shaping_gamma,
+                      self.shaping_potential)
 
     def step(self, u: torch.Tensor, label: torch.Tensor
              ) -> tuple[torch.Tensor, torch.Tensor]:

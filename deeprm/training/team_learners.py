@@ -54,7 +54,8 @@ class TeamDeepQ:
         self.cfg, self.hw, self.device = cfg, (height, width), device
         self.n_agents = len(rms)
         self.compiled = compiled
-        self.rm = TeamRM(rms, device=device, shaping_gamma=cfg.gamma if cfg.shaping else None)
+        self.rm = TeamRM(rms, device=device, shaping_gamma=cfg.gamma if cfg.shaping else None,
+                         shaping_potential=cfg.shaping_potential)
         self.replay = TeamReplay(cfg.buffer_size, self.n_agents, device)
         self.gen = torch.Generator(device=device).manual_seed(int(seed))
         self.updates = 0  # gradient steps so far (the target updates' clock)
@@ -160,7 +161,7 @@ class TeamDeepQ:
             self.net = self.net.grown(state["capacity"])
             self._build(self.optim.grown(self.net.parameters()))
             self.rm = TeamRM(self.rm.rms, state["capacity"], self.device,
-                             self.rm.shaping_gamma)
+                             self.rm.shaping_gamma, self.rm.shaping_potential)
             self.loss.rm = self.rm
         self.loss.load_state_dict(state["loss"])
         self.optim.load_state_dict(state["optim"])
@@ -178,7 +179,8 @@ class TeamTabularQ:
                  device: torch.device, seed: int = 0) -> None:
         self.cfg, self.hw, self.device = cfg, (height, width), device
         self.n_agents = len(rms)
-        self.rm = TeamRM(rms, device=device, shaping_gamma=cfg.gamma if cfg.shaping else None)
+        self.rm = TeamRM(rms, device=device, shaping_gamma=cfg.gamma if cfg.shaping else None,
+                         shaping_potential=cfg.shaping_potential)
         self.gen = torch.Generator(device=device).manual_seed(int(seed))
         self.q = torch.zeros(self.n_agents, height * width, self.rm.capacity, N_ACTIONS,
                              device=device)
@@ -240,7 +242,7 @@ class TeamTabularQ:
         self.gen.set_state(state["gen"])
         if self.q.shape[2] > self.rm.capacity:
             self.rm = TeamRM(self.rm.rms, self.q.shape[2], self.device,
-                             self.rm.shaping_gamma)
+                             self.rm.shaping_gamma, self.rm.shaping_potential)
 
 
 TeamLearner = TeamDeepQ | TeamTabularQ
