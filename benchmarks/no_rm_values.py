@@ -10,6 +10,11 @@ through the agent's waypoints on the walls, doors ignored), the path's action, t
 action of the agent's Q-function in u0 (with ``--rm none`` its only state before uA) and
 both Q-values, and where the team's greedy evaluation episode left the agent: the first
 cell where the greedy action leaves the path is where the memoryless policy is lost.
+
+``--boltzmann BETA`` also evaluates the team (``--episodes``, slips on) with the original
+code's test policy, a softmax of ``BETA * Q`` (Neary et al. test with their exploration,
+beta = 50), beside our greedy one: where the Q-values are flat, that policy is close to a
+random walk.
 """
 
 from __future__ import annotations
@@ -25,7 +30,9 @@ import torch
 from deeprm.config import Config
 from deeprm.envs.layout import GridMap
 from deeprm.training import checkpoint
+from deeprm.training.evaluate import evaluate_team
 from deeprm.training.run import Run
+from deeprm.training.team_learners import TeamDeepQ
 
 MOVES = ((-1, 0), (0, 1), (1, 0), (0, -1))  # up, right, down, left; 4 = none
 NAMES = ("up", "right", "down", "left", "none")
@@ -66,10 +73,36 @@ def memoryless_path(m: GridMap, agent: int) -> list[tuple[tuple[int, int], int]]
     return steps + [(cells[-1], 4)]
 
 
+class Boltzmann:
+    """A team learner's ``greedy`` replaced by sampling from ``softmax(beta * Q)``."""
+
+    def __init__(self, learner: TeamDeepQ, beta: float, seed: int = 0) -> None:
+        self.learner, self.beta = learner, beta
+        self.gen = torch.Generator().manual_seed(seed)
+
+    @torch.no_grad()
+    def greedy(self, obs: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        q = self.learner.net(obs)  # [N, B, U, A]
+        q_u = torch.gather(q, 2, u[..., None, None].expand(*u.shape, 1, q.shape[-1]))
+        probs = torch.softmax(self.beta * q_u.squeeze(2), -1)
+        return torch.multinomial(probs.reshape(-1, probs.shape[-1]), 1,
+                                 generator=self.gen).reshape(u.shape)
+
+
+def team_success(run: Run, learner: TeamDeepQ | Boltzmann, episodes: int) -> tuple[float, float]:
+    cfg = run.cfg
+    res = evaluate_team(run.map, learner, run.team.tracker.trms, episodes=episodes,
+                        max_steps=cfg.evaluation.eval_max_steps, seed=12_345,
+                        labelling=cfg.env.labelling, slip=cfg.env.slip, device=run.device)
+    return res.team_success, res.team_steps
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("runs", nargs="+", type=Path)
+    ap.add_argument("--boltzmann", type=float, default=None, metavar="BETA")
+    ap.add_argument("--episodes", type=int, default=100)
     a = ap.parse_args(argv)
     for run_dir in a.runs:
         cfg = Config.load(run_dir / "config.json")
@@ -96,6 +129,13 @@ def main(argv: list[str] | None = None) -> int:
                 mark = "" if g == act else "   <- leaves the path"
                 print(f"  {str(cell):9} {NAMES[act]:6} {NAMES[g]:7} {float(qs[act]):7.4f}  "
                       f"{float(qs[g]):8.4f}{mark}")
+        if a.boltzmann is not None:
+            for name, pol in (("greedy", run.team.learner),
+                              (f"softmax(beta={a.boltzmann:g} Q)",
+                               Boltzmann(run.team.learner, a.boltzmann))):
+                ok, steps = team_success(run, pol, a.episodes)
+                print(f"team test, {name}: success {ok:.2f}, steps {steps:.1f} "
+                      f"({a.episodes} episodes)")
     return 0
 
 
