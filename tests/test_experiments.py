@@ -234,6 +234,8 @@ def test_scale_benchmark_rows_and_seeds(tmp_path):
         ("learnt", "deep", 0), ("learnt", "deep", 1), ("learnt", "deep", 2),
         ("provided", "deep", 0), ("learnt", "tabular", 0)]
     assert jobs[-1].config(tmp_path).agent == "tabular"
+    tb = scale.scale_jobs(["three-buttons-50"], ["tabular"], [0], baseline_seeds=[0])
+    assert tb[0].config(tmp_path).learner.n_step == 1  # the preset's 10-step is deep-only
     assert scale.MAPS[-1] == "rendezvous-50x10" and len(scale.MAPS) == 7
     sets = [f"{k}={v}" for k, v in TINY.items() if k != "steps"]
     assert cli(["scale", "--maps", "rendezvous-25x2", "--modes", "tabular", "--seeds", "1",

@@ -75,7 +75,7 @@ def row_jobs(name: str, mode: str, seeds: list[int], overrides: dict | None = No
     rm, agent = ROWS[mode]
     overrides = dict(overrides or {})
     if agent == "tabular":  # its QRM updates online, one step at a time
-        overrides.pop("n_step", None)
+        overrides["n_step"] = 1
     return [Job(name, rm, seed, agent=agent, overrides=overrides) for seed in seeds]
 
 
@@ -118,14 +118,16 @@ def scale_table(out: Path, maps: list[str], modes: list[str], seeds: list[int],
                 f"| {f(s['first_team_steps'], '.1f')} ({report.optimum(name) or '?'}) "
                 f"| {s['held']}/{s['runs']} | {f(s['held_step'], ',.0f')} "
                 f"| {f(s['held_wall'], '.0f', ' s')} | {s['final_success']:.2f} "
-                f"| {f(s['final_steps'], '.1f')}{_ratio(s['final_steps'], report.optimum(name))} "
+                f"| {f(s['final_steps'], '.1f')}"
+                f"{_ratio(s['final_steps'], report.optimum(name), s['final_success'])} "
                 f"| {report.states(s['rm_states'])} | {f(s['inducer_s'], '.2f')} "
                 f"| {f(s['steps_per_s'], ',.0f')} |")
     return "\n".join(lines) + "\n"
 
 
-def _ratio(steps: float | None, best: int | None) -> str:
-    return "" if steps is None or not best else f" ({steps / best:.2f}x)"
+def _ratio(steps: float | None, best: int | None, success: float) -> str:
+    """`` (1.04x)``: final steps against the optimum, where every seed ended at 1.0."""
+    return "" if steps is None or not best or success < 1.0 else f" ({steps / best:.2f}x)"
 
 
 def _budget(dirs: list[Path]) -> int | None:
