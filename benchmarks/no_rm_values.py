@@ -105,7 +105,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--episodes", type=int, default=100)
     a = ap.parse_args(argv)
     for run_dir in a.runs:
-        cfg = Config.load(run_dir / "config.json")
+        missing = [f for f in ("config.json", checkpoint.NAME, "last_eval.json")
+                   if not (run_dir / f).is_file()]
+        if missing:
+            print(f"{run_dir}: not a finished run directory (no {', '.join(missing)})",
+                  file=sys.stderr)
+            return 2
+        try:
+            cfg = Config.load(run_dir / "config.json")
+        except ValueError as err:
+            print(err, file=sys.stderr)
+            return 2
         if not cfg.task.startswith("three-buttons") or cfg.agent != "deep":
             print(f"{run_dir}: needs a deep three-buttons run", file=sys.stderr)
             return 2

@@ -116,11 +116,9 @@ class TeamQRMLoss(LossModule):
         q_next = self._target_network(nxt)
         online = self.value_network(nxt) if self.double else None
         if label.dim() == 3:  # n-step transitions
-            target = team_targets_n(self.rm, q_next, label, td["steps"], term, self.gamma,
-                                    online)
-        else:
-            target = team_targets(self.rm, q_next, label, term, self.gamma, online)
-        return target
+            return team_targets_n(self.rm, q_next, label, td["steps"], term, self.gamma,
+                                  online)
+        return team_targets(self.rm, q_next, label, term, self.gamma, online)
 
     def forward(self, td: TensorDictBase) -> TensorDict:
         obs = td["observation"]
